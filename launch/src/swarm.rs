@@ -11,6 +11,7 @@ use swarmbridge_bus::{Bus, BusConfig, free_loopback_port};
 use swarmbridge_protocol::keys::Keys;
 use swarmbridge_protocol::swarm::{Control, EpisodeReport, Report};
 use tokio::process::{Child, Command};
+use tokio::signal::unix::{Signal, SignalKind, signal};
 use tokio::sync::mpsc;
 
 /// What to spawn.
@@ -71,6 +72,10 @@ pub struct Swarm {
     exits: mpsc::UnboundedReceiver<(String, std::io::Result<std::process::ExitStatus>)>,
     /// Process ids by name (`world`, `agent 0`, …, `learner`).
     pids: Vec<(String, u32)>,
+    /// SIGINT and SIGTERM to the launcher. Its children outlive it unless it stops them (Tokio's
+    /// kill-on-drop needs destructors to run, which a signal's default action skips), so
+    /// [`Swarm::next`] turns either into an error and its callers shut the swarm down.
+    stop_signals: [Signal; 2],
     /// Where the children's logs are.
     pub log_dir: PathBuf,
 }
@@ -121,6 +126,10 @@ impl Swarm {
         .await
         .context("opening the launcher's Zenoh session")?;
         let reports = bus.subscribe::<Report>(&keys.report()).await?;
+        let stop_signals = [
+            signal(SignalKind::interrupt()).context("listening for SIGINT")?,
+            signal(SignalKind::terminate()).context("listening for SIGTERM")?,
+        ];
         std::fs::create_dir_all(&spec.log_dir)
             .with_context(|| format!("creating log directory {}", spec.log_dir.display()))?;
 
@@ -200,13 +209,18 @@ impl Swarm {
             reports,
             exits,
             pids,
+            stop_signals,
             log_dir: spec.log_dir.clone(),
         })
     }
 
-    /// The next event.
+    /// The next event; an error if the launcher was sent SIGINT or SIGTERM (the caller then
+    /// shuts the swarm down, as after any error).
     pub async fn next(&mut self) -> Result<SwarmEvent> {
+        let [interrupt, terminate] = &mut self.stop_signals;
         tokio::select! {
+            _ = interrupt.recv() => bail!("interrupted (SIGINT); stopping the swarm"),
+            _ = terminate.recv() => bail!("terminated (SIGTERM); stopping the swarm"),
             report = self.reports.recv() => match report {
                 Some((_, Report::Episodes(list))) => Ok(SwarmEvent::Episodes(list)),
                 Some((_, Report::Done { decision_steps_per_s })) => Ok(SwarmEvent::Done { decision_steps_per_s }),

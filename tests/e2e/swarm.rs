@@ -2,7 +2,8 @@
 
 #![allow(clippy::unwrap_used)]
 
-use std::process::Command;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 use swarmbridge_e2e::{Scratch, bin_dir};
 
@@ -122,4 +123,80 @@ fn the_real_time_clock_keeps_the_swarm_safe() {
     );
     check_fields(&v, 2);
     assert_eq!(v["safety_violations"].as_u64(), Some(0), "{v}");
+}
+
+/// Processes of the swarm that launcher `pid` spawned: their `--run` name starts `run<pid>x`.
+fn children_of(pid: u32) -> Vec<String> {
+    let out = Command::new("pgrep")
+        .args(["-a", "-f", &format!("sb-.* --run run{pid}x")])
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(str::to_owned)
+        .collect()
+}
+
+/// A launcher sent SIGTERM (which takes its swarm down) if the test fails before it does.
+struct Terminating(Option<std::process::Child>);
+
+impl Terminating {
+    fn terminate(&self) -> bool {
+        self.0.as_ref().is_some_and(|child| {
+            Command::new("kill")
+                .args(["-TERM", &child.id().to_string()])
+                .status()
+                .is_ok_and(|s| s.success())
+        })
+    }
+}
+
+impl Drop for Terminating {
+    fn drop(&mut self) {
+        if self.terminate()
+            && let Some(child) = &mut self.0
+        {
+            let _ = child.wait();
+        }
+    }
+}
+
+#[test]
+fn a_terminated_launcher_stops_its_swarm() {
+    let scratch = Scratch::new("sigterm");
+    // Far more episodes than the test waits for: only the signal ends this run.
+    let file = scratch.experiment("e", &experiment(3, true, "random", 2, 100_000));
+    let mut launcher = Terminating(Some(
+        Command::new(bin_dir().join("swarmbridge"))
+            .args(["run", "--lease-ms", "500", "--experiment"])
+            .arg(&file)
+            .arg("--log-dir")
+            .arg(scratch.0.join("logs"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    ));
+    let pid = launcher.0.as_ref().unwrap().id();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while children_of(pid).len() < 4 {
+        assert!(Instant::now() < deadline, "the swarm never started");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert!(launcher.terminate());
+    let out = launcher.0.take().unwrap().wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "a stopped run is not a success");
+    assert!(stderr.contains("SIGTERM"), "{stderr}");
+    // The launcher waits for its children (killing stragglers after its grace period); a
+    // straggler's SIGKILL may land just after the launcher exits, hence the short wait.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let left = children_of(pid);
+        if left.is_empty() {
+            break;
+        }
+        assert!(Instant::now() < deadline, "left running: {left:?}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
 }

@@ -254,7 +254,13 @@ async fn supervise(
                     swarm.log_dir.display()
                 ));
             }
-            Err(e) => break Err(e),
+            // A stop signal: the learner checkpoints as the swarm shuts down, so a resume
+            // loses nothing.
+            Err(e) => {
+                break Err(e.context(
+                    "training stopped; continue it with swarmbridge train --resume <run directory>",
+                ));
+            }
         }
     };
     bar.finish_and_clear();
