@@ -254,8 +254,8 @@ async fn supervise(
                     swarm.log_dir.display()
                 ));
             }
-            // A stop signal: the learner checkpoints as the swarm shuts down, so a resume
-            // loses nothing.
+            // A stop signal or a lost session: the swarm is shut down below and the learner
+            // checkpoints as it stops, so a resume loses nothing.
             Err(e) => {
                 break Err(e.context(
                     "training stopped; continue it with swarmbridge train --resume <run directory>",
