@@ -5,14 +5,15 @@ Setpoints jump by δ·a each decision step (no dynamics, no safety filter); targ
 between waypoints and pause on arrival, as in `task/src/targets.rs`. The one switch is how the
 T1–T2 distance band (2·r_comm, (N+1)·r_comm] is kept:
 
-  --band legs       at every decision step, as swarmbridge's task does (and DESIGN §3 asks);
-  --band waypoints  only between the two waypoints when one is picked, so targets may pass
-                    within radio range of each other on the way (a direct T1–T2 link, no agent
-                    needed, counts as a path).
+  --band every-step  at every decision step, as swarmbridge's task does (and DESIGN §3 asks);
+  --band at-picks    only between the two waypoints when one is picked, so targets may pass
+                     within radio range of each other on the way (a direct T1–T2 link, no agent
+                     needed, counts as a path); the Rust task's `target_band_kept = "at-picks"`.
 
 It prints, per policy (random, slot heuristic), the coverage (% of decision steps with a T1–T2
-path), the share of steps with a direct T1–T2 link, and the coverage through agents only.
-Standard library only; `python3 scripts/kinematic.py --band waypoints --episodes 300`.
+path), the share of steps with a direct T1–T2 link, the coverage of the other steps (paths that
+need agents) and the mean T1–T2 distance.
+Standard library only; `python3 scripts/kinematic.py --band at-picks --episodes 300`.
 """
 
 import argparse
@@ -70,7 +71,7 @@ def episode(rng, policy, n, band):
     legs = [Leg(t1, t1), Leg(t2, t2)]
 
     def keeps(leg, other):
-        if band == "waypoints":
+        if band == "at-picks":
             return in_band(leg.waypoint, other.waypoint)
         horizon = max(leg.arrival, other.arrival - other.step)
         return all(in_band(leg.at(t), other.at(other.step + t)) for t in range(horizon + 1))
@@ -117,13 +118,13 @@ def slot_policy(rng, i, n, me, targets):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--band", choices=("legs", "waypoints"), default="legs")
+    parser.add_argument("--band", choices=("every-step", "at-picks"), default="every-step")
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--agents", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     rng = random.Random(args.seed)
-    print(f"band kept at {args.band}, N = {args.agents}, {args.episodes} episodes")
+    print(f"band kept: {args.band}, N = {args.agents}, {args.episodes} episodes")
     print(f"{'policy':<8} {'coverage %':>11} {'direct T1-T2 %':>15} {'path, no direct link %':>23} {'mean |T1T2|':>12}")
     for name, policy in (("random", random_policy), ("slot", slot_policy)):
         path = direct = 0

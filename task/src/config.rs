@@ -30,6 +30,8 @@ pub struct TaskConfig {
     pub target_speed: f64,
     /// Decision steps a target waits at a waypoint before picking the next one.
     pub target_pause_steps: usize,
+    /// When the T1–T2 distance band is enforced (see [`BandKept`]).
+    pub target_band_kept: BandKept,
     /// Decision steps per episode.
     pub episode_steps: usize,
     /// Action step `δ`, normalized: target point `w = setpoint + δ·a`.
@@ -61,6 +63,19 @@ pub struct FilterConfig {
     pub truncate_on_trigger: bool,
 }
 
+/// When the targets keep their distance in [`TaskConfig::target_band`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BandKept {
+    /// At every decision step (DESIGN §3): a bridge always needs agents.
+    #[default]
+    EveryStep,
+    /// Only between the two waypoints when one is picked, so targets may pass within radio range
+    /// of each other on the way (a direct link, a path no agent made). Not DESIGN's task: a
+    /// control for comparing with results from environments built that way (docs/RESULTS.md).
+    AtPicks,
+}
+
 /// Where the filter activations `S` appear in the observation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -90,6 +105,7 @@ impl Default for TaskConfig {
             radio_range: 0.20,
             target_speed: 0.02,
             target_pause_steps: 5,
+            target_band_kept: BandKept::EveryStep,
             episode_steps: 100,
             action_delta: 0.06,
             path_bonus: 100.0,

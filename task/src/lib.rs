@@ -29,7 +29,9 @@ pub mod targets;
 pub use action::{ACTIONS, Action, InvalidAction};
 pub use arena::{Arena, DecisionStepEnd, TaskError};
 pub use audit::{AuditStep, AuditTotals, Auditor};
-pub use config::{ConfigError, FilterConfig, FilterFeature, ObservationConfig, TaskConfig};
+pub use config::{
+    BandKept, ConfigError, FilterConfig, FilterFeature, ObservationConfig, TaskConfig,
+};
 pub use learning::LearningConfig;
 pub use local::{LocalRunner, StepReport};
 pub use metrics::{EpisodeMetrics, EpisodeTally, MeanStd, Summary};

@@ -28,11 +28,15 @@
 //! midline, at the middle of the band (also counted). With the defaults a placement practically
 //! never falls back and about one pick in 2,000 does (a target in a corner, next to an agent, while
 //! the other target is far into a long leg); the tests check thousands of episodes.
+//!
+//! Guarantee 1 is the default, [`BandKept::EveryStep`]. With [`BandKept::AtPicks`] a pick only
+//! checks the band between the new waypoint and the other target's waypoint, so the targets may
+//! pass within radio range of each other on the way (a control, not DESIGN's task).
 
 use nalgebra::Vector2;
 use rand::Rng;
 
-use crate::config::TaskConfig;
+use crate::config::{BandKept, TaskConfig};
 use crate::radio::in_range;
 
 /// Candidates drawn for one pick or placement before falling back.
@@ -100,6 +104,7 @@ pub struct Targets {
     pause_steps: usize,
     radio_range: f64,
     band: (f64, f64),
+    band_kept: BandKept,
     last_picks: [Option<Pick>; 2],
     fallbacks: usize,
 }
@@ -118,6 +123,7 @@ impl Targets {
             pause_steps: config.target_pause_steps,
             radio_range: config.radio_range,
             band: config.target_band(),
+            band_kept: config.target_band_kept,
             last_picks: [None; 2],
             fallbacks: 0,
         };
@@ -216,8 +222,12 @@ impl Targets {
     }
 
     /// Whether a leg starting now keeps the band against `other`'s extended plan at every step
-    /// until both have arrived.
+    /// until both have arrived ([`BandKept::EveryStep`]), or only at the two waypoints
+    /// ([`BandKept::AtPicks`]).
     fn keeps_band(&self, leg: &Leg, other: &Leg) -> bool {
+        if self.band_kept == BandKept::AtPicks {
+            return self.in_band(leg.waypoint - other.waypoint);
+        }
         let horizon = leg.arrival.max(other.arrival.saturating_sub(other.step));
         (0..=horizon).all(|t| {
             self.in_band(
@@ -345,6 +355,32 @@ mod tests {
             targets.fallbacks(),
             1 + 2 + 2 * (50 / config.target_pause_steps)
         );
+    }
+
+    #[test]
+    fn kept_at_picks_the_waypoints_keep_the_band_and_the_targets_may_meet_between() {
+        let config = TaskConfig {
+            target_band_kept: BandKept::AtPicks,
+            ..TaskConfig::default()
+        };
+        let (mut steps, mut out_of_band, mut in_range_of_each_other) = (0, 0, 0);
+        for seed in 0..300 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let mut targets = Targets::place(&config, &[], &mut rng);
+            for _ in 0..config.episode_steps {
+                let [w1, w2] = targets.waypoints();
+                assert!(targets.in_band(w1 - w2), "seed {seed}");
+                let [t1, t2] = targets.positions();
+                steps += 1;
+                out_of_band += usize::from(!targets.in_band(t1 - t2));
+                in_range_of_each_other += usize::from((t1 - t2).norm() <= config.radio_range);
+                targets.advance(&[], &mut rng);
+            }
+        }
+        // scripts/kinematic.py --band at-picks: about 6 % of steps have the targets linked.
+        println!("{out_of_band} of {steps} steps out of band, {in_range_of_each_other} linked");
+        assert!(in_range_of_each_other * 50 > steps, "{in_range_of_each_other} of {steps}");
+        assert!(out_of_band > in_range_of_each_other);
     }
 
     #[test]
