@@ -1,6 +1,6 @@
 //! `swarmbridge eval`: a checkpoint's greedy policy through the full swarm (world and N agents as
 //! processes, Algorithm 1 peer to peer), on episodes whose seeds training never used, with the
-//! filter on whatever the experiment trained with.
+//! filter on whatever the experiment trained with, on the same task for every approach.
 
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -30,12 +30,17 @@ pub struct Args {
 }
 
 /// The evaluation variant of a training experiment: greedy learned policy, filter on, `episodes`
-/// episodes from the evaluation seed. Refuses if any evaluation episode's seed is one training
-/// used (training runs at most `learning.env_steps` episodes from `run.seed`).
+/// episodes from the evaluation seed, and neither the trigger penalty nor truncation: those shape
+/// approach-b's and -c's training (DESIGN §7), while every approach is evaluated on the same
+/// full-length episodes and the same team reward, so that coverage, interventions and return
+/// compare. Refuses if any evaluation episode's seed is one training used (training runs at most
+/// `learning.env_steps` episodes from `run.seed`).
 pub fn evaluation_of(training: &Experiment, episodes: usize) -> Result<Experiment> {
     let mut e = training.clone();
     e.policy = PolicyKind::Learned;
     e.task.filter.enabled = true;
+    e.task.filter.trigger_penalty = 0.0;
+    e.task.filter.truncate_on_trigger = false;
     e.run.seed = training.learning.eval_seed;
     e.run.episodes = episodes;
     e.validate()?;
@@ -142,5 +147,19 @@ mod tests {
         training.learning.eval_seed = training.run.seed;
         let err = evaluation_of(&training, 100).unwrap_err().to_string();
         assert!(err.contains("reuse training seeds"), "{err}");
+    }
+
+    #[test]
+    #[allow(clippy::float_cmp)] // the penalty is assigned, not computed
+    fn approach_c_is_evaluated_on_the_full_task() {
+        let mut training = Experiment::default();
+        training.task.filter.enabled = false;
+        training.task.filter.trigger_penalty = -10.0;
+        training.task.filter.truncate_on_trigger = true;
+        let e = evaluation_of(&training, 10).unwrap();
+        assert!(e.task.filter.enabled);
+        assert_eq!(e.task.filter.trigger_penalty, 0.0);
+        assert!(!e.task.filter.truncate_on_trigger);
+        assert_eq!(e.task.observation, training.task.observation);
     }
 }
