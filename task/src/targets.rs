@@ -379,7 +379,10 @@ mod tests {
         }
         // scripts/kinematic.py --band at-picks: about 6 % of steps have the targets linked.
         println!("{out_of_band} of {steps} steps out of band, {in_range_of_each_other} linked");
-        assert!(in_range_of_each_other * 50 > steps, "{in_range_of_each_other} of {steps}");
+        assert!(
+            in_range_of_each_other * 50 > steps,
+            "{in_range_of_each_other} of {steps}"
+        );
         assert!(out_of_band > in_range_of_each_other);
     }
 
