@@ -82,6 +82,8 @@ pub struct Swarm {
 
 /// The learner's name among the children.
 pub const LEARNER: &str = "learner";
+/// The world's name among the children.
+pub const WORLD: &str = "world";
 
 /// An event of a running swarm.
 pub enum SwarmEvent {
@@ -166,10 +168,7 @@ impl Swarm {
         if let Some(n) = spec.episodes {
             world.args(["--episodes", &n.to_string()]);
         }
-        children.push((
-            "world".to_owned(),
-            spawn_logged(world, &spec.log_dir, "world")?,
-        ));
+        children.push((WORLD.to_owned(), spawn_logged(world, &spec.log_dir, WORLD)?));
         for i in 0..spec.agents {
             let mut agent = Command::new(bins.join("sb-agent"));
             common(&mut agent);

@@ -10,7 +10,10 @@ use swarmbridge_protocol::swarm::EpisodeReport;
 use swarmbridge_task::experiment::Experiment;
 use swarmbridge_task::metrics::MeanStd;
 
-use crate::swarm::{Swarm, SwarmEvent, SwarmSpec};
+use crate::swarm::{Swarm, SwarmEvent, SwarmSpec, WORLD};
+
+/// How long the launcher waits for the world's last reports after the world exited cleanly.
+const REPORT_GRACE: Duration = Duration::from_secs(10);
 
 /// Arguments of `swarmbridge run`.
 #[derive(Debug, clap::Args)]
@@ -156,8 +159,23 @@ pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<Ru
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let mut episodes = Vec::with_capacity(total);
+    // Set when the world has exited cleanly: its last reports may still be on the wire (the exit
+    // can be seen first), so they get this long to arrive.
+    let mut reports_due: Option<tokio::time::Instant> = None;
     let outcome = loop {
-        match swarm.next().await {
+        let event = match reports_due {
+            None => swarm.next().await,
+            Some(deadline) => match tokio::time::timeout_at(deadline, swarm.next()).await {
+                Ok(event) => event,
+                Err(_) => {
+                    break Err(anyhow::anyhow!(
+                        "the world exited (exit code 0) but its final report never arrived; logs in {}",
+                        swarm.log_dir.display()
+                    ));
+                }
+            },
+        };
+        match event {
             Ok(SwarmEvent::Episodes(list)) => {
                 for e in list {
                     if !quiet {
@@ -177,6 +195,11 @@ pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<Ru
             Ok(SwarmEvent::Done {
                 decision_steps_per_s,
             }) => break Ok(decision_steps_per_s),
+            Ok(SwarmEvent::Exited { name, how })
+                if name == WORLD && how == "exit code 0" && reports_due.is_none() =>
+            {
+                reports_due = Some(tokio::time::Instant::now() + REPORT_GRACE);
+            }
             Ok(SwarmEvent::Exited { name, how }) => {
                 break Err(anyhow::anyhow!(
                     "{name} exited before the run finished ({how}); logs in {}",
