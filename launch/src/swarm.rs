@@ -100,6 +100,8 @@ pub enum SwarmEvent {
         name: String,
         /// How, in words (exit code, signal).
         how: String,
+        /// It exited with code 0.
+        success: bool,
     },
 }
 
@@ -227,11 +229,11 @@ impl Swarm {
             },
             exit = self.exits.recv() => {
                 let Some((name, status)) = exit else { bail!("lost track of the children") };
-                let how = match status {
-                    Ok(s) => describe(s),
-                    Err(e) => format!("could not be waited for: {e}"),
+                let (how, success) = match status {
+                    Ok(s) => (describe(s), s.success()),
+                    Err(e) => (format!("could not be waited for: {e}"), false),
                 };
-                Ok(SwarmEvent::Exited { name, how })
+                Ok(SwarmEvent::Exited { name, how, success })
             }
         }
     }

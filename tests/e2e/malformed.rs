@@ -84,7 +84,7 @@ async fn garbage_on_every_key_is_dropped_and_nothing_else_is_lost() {
                 }
             }
             SwarmEvent::Done { .. } => break,
-            SwarmEvent::Exited { name, how } => {
+            SwarmEvent::Exited { name, how, .. } => {
                 panic!("{name} died: {how}\n{}", scratch.log("world"))
             }
         }

@@ -195,12 +195,14 @@ pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<Ru
             Ok(SwarmEvent::Done {
                 decision_steps_per_s,
             }) => break Ok(decision_steps_per_s),
-            Ok(SwarmEvent::Exited { name, how })
-                if name == WORLD && how == "exit code 0" && reports_due.is_none() =>
-            {
+            Ok(SwarmEvent::Exited {
+                name,
+                success: true,
+                ..
+            }) if name == WORLD && reports_due.is_none() => {
                 reports_due = Some(tokio::time::Instant::now() + REPORT_GRACE);
             }
-            Ok(SwarmEvent::Exited { name, how }) => {
+            Ok(SwarmEvent::Exited { name, how, .. }) => {
                 break Err(anyhow::anyhow!(
                     "{name} exited before the run finished ({how}); logs in {}",
                     swarm.log_dir.display()

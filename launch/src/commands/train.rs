@@ -244,10 +244,14 @@ async fn supervise(
             Ok(SwarmEvent::Done { .. }) => {
                 // The world ran out of episodes; the learner writes its final checkpoint and exits.
             }
-            Ok(SwarmEvent::Exited { name, how }) if name == LEARNER && how == "exit code 0" => {
+            Ok(SwarmEvent::Exited {
+                name,
+                success: true,
+                ..
+            }) if name == LEARNER => {
                 break Ok(());
             }
-            Ok(SwarmEvent::Exited { name, how }) => {
+            Ok(SwarmEvent::Exited { name, how, .. }) => {
                 break Err(anyhow::anyhow!(
                     "{name} exited before the training finished ({how}); logs in {}; continue with \
                      swarmbridge train --resume <run directory>",
