@@ -5,13 +5,13 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/setup.sh
 
-# A build from nothing needs several GB (measured in docs/RESULTS.md, "Test build size"); when the
-# disk is fuller than that, say so first instead of failing later with "No space left on device".
+# A build from nothing takes 2.3 GB (docs/RESULTS.md, "The test build's size"); when less than
+# twice that is free, say so first rather than fail later with "No space left on device".
 target_dir="${CARGO_TARGET_DIR:-target}"
 mkdir -p "$target_dir"
 free_kb=$(df -Pk "$target_dir" | awk 'NR == 2 { print $4 }')
-if [ "${free_kb:-0}" -lt $((8 * 1024 * 1024)) ]; then
-  echo "test: warning: only $((free_kb / 1024)) MB free under $target_dir; a build from nothing needs about 8 GB" >&2
+if [ "${free_kb:-0}" -lt $((5 * 1024 * 1024)) ]; then
+  echo "test: warning: only $((free_kb / 1024)) MB free under $target_dir; a build from nothing takes about 2.3 GB" >&2
 fi
 
 echo "== cargo fmt --check" >&2
