@@ -16,6 +16,8 @@ pub const TRAIN_LOSS: &str = "train/loss";
 pub const TRAIN_TD_ERROR: &str = "train/td_error";
 /// Exploration rate of the ε-greedy policy.
 pub const TRAIN_EPSILON: &str = "train/epsilon";
+/// Adam's learning rate (constant unless `learning.learning_rate_end` is given).
+pub const TRAIN_LEARNING_RATE: &str = "train/learning_rate";
 /// Environment steps per second through the whole system.
 pub const ENV_STEPS_PER_S: &str = "train/env_steps_per_s";
 /// Gradient steps the learner has taken.
@@ -33,7 +35,7 @@ pub const TRANSITIONS_RECEIVED: &str = "transitions/received";
 pub const TRANSITIONS_DROPPED: &str = "transitions/dropped";
 
 /// Every tag, for code that checks or lists them.
-pub const ALL: [&str; 14] = [
+pub const ALL: [&str; 15] = [
     EPISODE_RETURN,
     EPISODE_COVERAGE,
     EPISODE_INTERVENTIONS,
@@ -41,6 +43,7 @@ pub const ALL: [&str; 14] = [
     TRAIN_LOSS,
     TRAIN_TD_ERROR,
     TRAIN_EPSILON,
+    TRAIN_LEARNING_RATE,
     ENV_STEPS_PER_S,
     GRADIENT_STEPS,
     WEIGHTS_VERSION,

@@ -16,6 +16,7 @@ use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::swarm::{Control, Report};
 use swarmbridge_qnet::checkpoint::{self, CheckpointState};
 use swarmbridge_qnet::{QNetConfig, Trainer};
+use swarmbridge_task::TimeLimit;
 use swarmbridge_task::experiment::Experiment;
 use swarmbridge_task::observation::ObservationLayout;
 
@@ -126,7 +127,11 @@ pub async fn run(
         node_features: layout.node_features(),
         edge_features: layout.edge_features(),
     };
-    let mut replay = Replay::new(shape, l.replay_capacity, l.reward_scale);
+    let cut_at = match l.time_limit {
+        TimeLimit::Cut => Some(experiment.task.episode_steps),
+        TimeLimit::Terminal => None,
+    };
+    let mut replay = Replay::new(shape, l.replay_capacity, l.reward_scale, cut_at);
     let mut rng = ChaCha8Rng::seed_from_u64(l.seed ^ state.gradient_steps);
     let params = swarmbridge_qnet::DqnParams {
         gamma: l.gamma,
@@ -219,6 +224,7 @@ pub async fn run(
             let step = state.env_steps;
             let scalars = [
                 (tags::TRAIN_EPSILON, l.epsilon(step)),
+                (tags::TRAIN_LEARNING_RATE, l.learning_rate_at(step)),
                 (
                     tags::ENV_STEPS_PER_S,
                     (step - env_at_last_dashboard) as f64 / dt,
@@ -263,6 +269,9 @@ pub async fn run(
             };
             let batch =
                 crate::batch::to_sequence_batch(&config, &window, l.burn_in, l.train_steps)?;
+            if l.learning_rate_end.is_some() {
+                trainer.set_lr(l.learning_rate_at(state.env_steps));
+            }
             let stats = trainer.train_step(&batch, &params)?;
             loss_sum += stats.loss;
             td_sum += stats.td_abs;

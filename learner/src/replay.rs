@@ -79,6 +79,8 @@ struct Episode {
     mask: Vec<bool>,
     actions: Vec<i64>,
     rewards: Vec<f32>,
+    /// Ended in a terminal state (set when the episode completes).
+    terminal: bool,
 }
 
 impl Episode {
@@ -93,6 +95,9 @@ pub struct Replay {
     shape: Shape,
     capacity: usize,
     reward_scale: f32,
+    /// Episodes of this length were cut by their time limit, not ended (`None`: every end is
+    /// terminal).
+    cut_at: Option<usize>,
     open: HashMap<(AgentId, ArenaId), Episode>,
     episodes: VecDeque<Episode>,
     transitions: usize,
@@ -115,7 +120,7 @@ pub struct Window {
     pub actions: Vec<i64>,
     /// Scaled rewards, `[batch][time]`.
     pub rewards: Vec<f32>,
-    /// An episode's last step.
+    /// An episode's last step, when it ended in a terminal state (see [`Replay::new`]).
     pub done: Vec<bool>,
     /// A real step (false: padding before the episode's start or past its end).
     pub valid: Vec<bool>,
@@ -123,11 +128,15 @@ pub struct Window {
 
 impl Replay {
     /// An empty replay of at most `capacity` transitions; rewards are stored times `reward_scale`.
-    pub fn new(shape: Shape, capacity: usize, reward_scale: f64) -> Self {
+    /// An episode of `cut_at` steps was cut by its time limit: its last step is not `done`, so the
+    /// loss gives no target to the steps whose return crosses it; any shorter episode ended, and
+    /// its last step is `done` (`cut_at` `None`: every last step is).
+    pub fn new(shape: Shape, capacity: usize, reward_scale: f64, cut_at: Option<usize>) -> Self {
         Self {
             shape,
             capacity,
             reward_scale: reward_scale as f32,
+            cut_at,
             open: HashMap::new(),
             episodes: VecDeque::new(),
             transitions: 0,
@@ -188,8 +197,9 @@ impl Replay {
         open.actions.push(i64::from(t.action));
         open.rewards.push(t.reward * self.reward_scale);
         if t.last
-            && let Some(done) = self.open.remove(&key)
+            && let Some(mut done) = self.open.remove(&key)
         {
+            done.terminal = self.cut_at != Some(done.len());
             self.transitions += done.len();
             self.episodes.push_back(done);
             while self.transitions > self.capacity {
@@ -252,7 +262,7 @@ impl Replay {
                             .extend_from_slice(&episode.mask[step * k..(step + 1) * k]);
                         w.actions.push(episode.actions[step]);
                         w.rewards.push(episode.rewards[step]);
-                        w.done.push(step + 1 == episode.len());
+                        w.done.push(episode.terminal && step + 1 == episode.len());
                         w.valid.push(true);
                     }
                     _ => {
@@ -310,7 +320,7 @@ mod tests {
 
     #[test]
     fn only_complete_episodes_are_sampled_and_the_oldest_go_first() {
-        let mut r = Replay::new(SHAPE, 25, 1.0);
+        let mut r = Replay::new(SHAPE, 25, 1.0, None);
         r.push(0, &t(0, 0, 0, false)).unwrap();
         assert!(r.is_empty(), "an open episode is not sampled");
         episode(&mut r, 1, 0, 0, 10);
@@ -322,7 +332,7 @@ mod tests {
 
     #[test]
     fn a_gap_discards_the_partial_episode() {
-        let mut r = Replay::new(SHAPE, 100, 1.0);
+        let mut r = Replay::new(SHAPE, 100, 1.0, None);
         r.push(0, &t(0, 0, 0, false)).unwrap();
         assert!(matches!(
             r.push(0, &t(0, 0, 2, false)),
@@ -339,8 +349,34 @@ mod tests {
     }
 
     #[test]
+    fn an_episode_cut_by_its_time_limit_has_no_done() {
+        let mut r = Replay::new(SHAPE, 1000, 1.0, Some(12));
+        episode(&mut r, 0, 0, 0, 12);
+        episode(&mut r, 1, 0, 1, 5);
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let (mut cut_ends, mut ended) = (0, 0);
+        for _ in 0..300 {
+            let w = r.sample(&mut rng, 1, 0, 4, 1).unwrap();
+            for p in (0..w.time).filter(|&p| w.valid[p]) {
+                match w.nodes[p * 2] as u32 {
+                    11 => cut_ends += 1,
+                    1004 => ended += 1,
+                    _ => {}
+                }
+                let v = w.nodes[p * 2] as u32;
+                assert_eq!(
+                    w.done[p],
+                    v == 1004,
+                    "step {v}: only the early end is terminal"
+                );
+            }
+        }
+        assert!(cut_ends > 0 && ended > 0, "{cut_ends} {ended}");
+    }
+
+    #[test]
     fn windows_burn_in_train_and_pad() {
-        let mut r = Replay::new(SHAPE, 1000, 0.5);
+        let mut r = Replay::new(SHAPE, 1000, 0.5, None);
         episode(&mut r, 0, 3, 7, 12);
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let (burn_in, train, n) = (3, 4, 2);

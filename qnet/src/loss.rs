@@ -19,7 +19,7 @@ pub struct SequenceBatch {
     pub actions: Tensor,
     /// Reward received after acting at each step, `[B, T]` f32.
     pub rewards: Tensor,
-    /// 1 at an episode's last step, `[B, T]` f32.
+    /// 1 at a terminal step (an episode that ended, not one cut by its time limit), `[B, T]` f32.
     pub done: Tensor,
     /// 0 on padding past the episode's end, `[B, T]` f32.
     pub valid: Tensor,
@@ -94,9 +94,12 @@ impl Default for DqnParams {
 /// the trained part starts an episode). The loss covers steps `t` in
 /// `[burn_in, burn_in + train_steps)` where `valid`, with target
 /// `G = Σ_{k<n} γ^k r_{t+k}` (stopping after a done) plus, if no done in `[t, t+n)`,
-/// `γ^n Q_target(s_{t+n}, argmax_a Q_online(s_{t+n}, a))`. A padding step (`valid` 0) met before
-/// any done ends the return the same way, without its reward or a bootstrap, so a window cut
-/// short never bootstraps from padding.
+/// `γ^n Q_target(s_{t+n}, argmax_a Q_online(s_{t+n}, a))`. A done is a terminal state: nothing
+/// follows it. A return that meets padding (`valid` 0) before any done has neither its rewards
+/// nor a bootstrap, so step `t` gets no loss: that is how an episode cut by its time limit is
+/// told from one that ended, since treating the cut as terminal would teach values that depend
+/// on the time left, which the observation does not show (Pardo et al., "Time Limits in
+/// Reinforcement Learning", 2018).
 ///
 /// Requires `T == burn_in + train_steps + n_step`. Returns the mean Huber loss over the covered
 /// steps (a scalar with gradients into `online`; 0 if none is valid) and their mean |TD error|.
@@ -153,14 +156,19 @@ pub fn double_dqn_loss(
     let bootstrap = q_target.gather(2, &best, false).squeeze_dim(-1);
     let mut ret = Tensor::zeros([dim(graphs.batch), dim(train)], FLOAT_CPU);
     let mut alive = Tensor::ones([dim(graphs.batch), dim(train)], FLOAT_CPU);
+    let mut ended = Tensor::zeros([dim(graphs.batch), dim(train)], FLOAT_CPU);
     let mut discount = 1.0;
     for k in 0..n {
         alive *= steps(&valid, k);
         ret += &alive * steps(&rewards, k) * discount;
+        ended += &alive * steps(&done, k);
         alive *= 1.0 - steps(&done, k);
         discount *= params.gamma;
     }
-    let target_value = (ret + alive * steps(&valid, n) * steps(&bootstrap, n) * discount).detach();
+    // 1 where the return reaches its bootstrap; `ended` is 1 where it stops at a done; a return
+    // that runs into padding with neither has no target at all.
+    let bootstraps = alive * steps(&valid, n);
+    let target_value = (ret + &bootstraps * steps(&bootstrap, n) * discount).detach();
 
     let actions = batch
         .actions
@@ -170,7 +178,7 @@ pub fn double_dqn_loss(
         .narrow(1, 0, dim(train))
         .gather(2, &actions, false)
         .squeeze_dim(-1);
-    let covered = steps(&valid, 0);
+    let covered = steps(&valid, 0) * (ended + bootstraps);
     let count = covered.sum(Kind::Float).clamp_min(1.0);
     let huber = q_taken.huber_loss(&target_value, Reduction::None, params.huber_delta);
     let loss = (huber * &covered).sum(Kind::Float) / &count;

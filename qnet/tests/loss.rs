@@ -20,7 +20,7 @@ struct Windows {
 }
 
 /// Four sequences: one episode throughout; a done mid-window and a new episode after it; a done
-/// then padding; padding with no done before it (a window cut short).
+/// then padding; padding with no done before it (an episode cut by its time limit).
 fn windows(t: usize, seed: u64) -> Windows {
     let b = 4;
     let mut r = rng(seed);
@@ -100,22 +100,27 @@ fn naive(
             }
             let mut g = 0.0;
             let mut discount = 1.0;
-            let mut bootstrap = true;
+            let mut ended = false;
+            let mut cut = false;
             for k in 0..p.n_step {
                 let s = t + k;
                 if !w.valid[at(s)] {
-                    bootstrap = false;
+                    cut = true;
                     break;
                 }
                 g += discount * f64::from(w.rewards[at(s)]);
                 discount *= p.gamma;
                 if w.done[at(s)] {
-                    bootstrap = false;
+                    ended = true;
                     break;
                 }
             }
             let next = t + p.n_step;
-            if bootstrap && w.valid[at(next)] {
+            if !ended && (cut || !w.valid[at(next)]) {
+                // Cut short (a time limit), not ended: no target, no loss.
+                continue;
+            }
+            if !ended {
                 let best = argmax(&q(&q_on, b, next));
                 g += p.gamma.powi(p.n_step as i32) * f64::from(q(&q_tg, b, next)[best]);
             }

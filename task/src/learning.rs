@@ -10,8 +10,12 @@ use serde::{Deserialize, Serialize};
 pub struct LearningConfig {
     /// Environment steps of a training run.
     pub env_steps: u64,
-    /// Adam learning rate.
+    /// Adam learning rate (at the start of training, if it decays).
     pub learning_rate: f64,
+    /// Learning rate at the end of training: it decays exponentially from `learning_rate` over
+    /// `env_steps`, so the late updates no longer undo what the policy learned. Absent: constant.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub learning_rate_end: Option<f64>,
     /// Discount γ.
     pub gamma: f64,
     /// n of the n-step returns.
@@ -45,6 +49,9 @@ pub struct LearningConfig {
     /// puts bridged configurations in the replay early, which uniform exploration almost never
     /// reaches (not one of DESIGN §7's experiments: a diagnostic of exploration against learning).
     pub explore_slot_fraction: f64,
+    /// What the learner makes of an episode that reaches `task.episode_steps` (see
+    /// [`TimeLimit`]).
+    pub time_limit: TimeLimit,
     /// Gradient steps between weight pushes to the agents.
     pub weights_every: u64,
     /// Gradient steps between checkpoints.
@@ -65,6 +72,7 @@ impl Default for LearningConfig {
         Self {
             env_steps: 1_000_000,
             learning_rate: 1e-3,
+            learning_rate_end: None,
             gamma: 0.99,
             n_step: 4,
             burn_in: 8,
@@ -79,6 +87,7 @@ impl Default for LearningConfig {
             epsilon_end: 0.05,
             epsilon_decay_fraction: 0.6,
             explore_slot_fraction: 0.0,
+            time_limit: TimeLimit::Cut,
             weights_every: 50,
             checkpoint_every: 1_000,
             reward_scale: 0.01,
@@ -87,6 +96,21 @@ impl Default for LearningConfig {
             seed: 0,
         }
     }
+}
+
+/// How the end of an episode by its length enters the learner's targets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TimeLimit {
+    /// The episode was cut, not ended: the world would have gone on. A step whose n-step return
+    /// reaches past the cut has no target and gets no loss. An episode that ends earlier (by a
+    /// trigger, under `truncate_on_trigger`) still ends in a terminal state.
+    #[default]
+    Cut,
+    /// The last step is a terminal state, like any other end (the learner of sessions 1–4). As
+    /// the observation does not show the time left, the same observation then has targets that
+    /// differ by up to the whole discounted future: kept to measure what that cost.
+    Terminal,
 }
 
 /// A learning parameter out of range: `(field, value, bound)`.
@@ -102,6 +126,15 @@ impl LearningConfig {
         }
         let progress = env_steps as f64 / horizon;
         self.epsilon_start * (self.epsilon_end / self.epsilon_start).powf(progress)
+    }
+
+    /// The learning rate after `env_steps` environment steps (see `learning_rate_end`).
+    pub fn learning_rate_at(&self, env_steps: u64) -> f64 {
+        let Some(end) = self.learning_rate_end else {
+            return self.learning_rate;
+        };
+        let progress = (env_steps as f64 / self.env_steps as f64).min(1.0);
+        self.learning_rate * (end / self.learning_rate).powf(progress)
     }
 
     /// Gradient steps due after `env_steps` environment steps.
@@ -133,6 +166,14 @@ impl LearningConfig {
             self.learning_rate.to_string(),
             "> 0",
         )?;
+        if let Some(end) = self.learning_rate_end {
+            check(
+                end > 0.0 && end <= self.learning_rate,
+                "learning.learning_rate_end",
+                end.to_string(),
+                "in (0, learning_rate]",
+            )?;
+        }
         check(
             (0.0..=1.0).contains(&self.gamma),
             "learning.gamma",
@@ -229,6 +270,35 @@ mod tests {
         );
         assert!((c.epsilon(600_000) - 0.05).abs() < 1e-12);
         assert!((c.epsilon(999_999) - 0.05).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_learning_rate_decays_only_when_asked() {
+        let constant = LearningConfig::default();
+        assert!((constant.learning_rate_at(700_000) - 1e-3).abs() < 1e-15);
+        let decaying = LearningConfig {
+            learning_rate_end: Some(1e-4),
+            ..LearningConfig::default()
+        };
+        assert!((decaying.learning_rate_at(0) - 1e-3).abs() < 1e-15);
+        let mid = decaying.learning_rate_at(500_000);
+        assert!(
+            (mid - 1e-7f64.sqrt()).abs() < 1e-12,
+            "geometric mean: {mid}"
+        );
+        assert!((decaying.learning_rate_at(1_000_000) - 1e-4).abs() < 1e-15);
+        assert!(
+            (decaying.learning_rate_at(2_000_000) - 1e-4).abs() < 1e-15,
+            "holds"
+        );
+        let rising = LearningConfig {
+            learning_rate_end: Some(1e-2),
+            ..LearningConfig::default()
+        };
+        assert_eq!(
+            rising.validate().map_err(|e| e.0),
+            Err("learning.learning_rate_end")
+        );
     }
 
     #[test]

@@ -32,7 +32,7 @@ pub use audit::{AuditStep, AuditTotals, Auditor};
 pub use config::{
     BandKept, ConfigError, FilterConfig, FilterFeature, ObservationConfig, TaskConfig,
 };
-pub use learning::LearningConfig;
+pub use learning::{LearningConfig, TimeLimit};
 pub use local::{LocalRunner, StepReport};
 pub use metrics::{EpisodeMetrics, EpisodeTally, MeanStd, Summary};
 pub use observation::{
