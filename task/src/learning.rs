@@ -87,7 +87,7 @@ impl Default for LearningConfig {
             epsilon_end: 0.05,
             epsilon_decay_fraction: 0.6,
             explore_slot_fraction: 0.0,
-            time_limit: TimeLimit::Cut,
+            time_limit: TimeLimit::Terminal,
             weights_every: 50,
             checkpoint_every: 1_000,
             reward_scale: 0.01,
@@ -102,15 +102,17 @@ impl Default for LearningConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TimeLimit {
+    /// The last step is a terminal state, like any other end. As the observation does not show
+    /// the time left, the same observation then has targets that differ by up to the whole
+    /// discounted future; but [`Cut`](Self::Cut) did not do measurably better in 300k runs
+    /// (docs/RESULTS.md, "The time limit"), so the default stays what the table of record was
+    /// trained with.
+    #[default]
+    Terminal,
     /// The episode was cut, not ended: the world would have gone on. A step whose n-step return
     /// reaches past the cut has no target and gets no loss. An episode that ends earlier (by a
     /// trigger, under `truncate_on_trigger`) still ends in a terminal state.
-    #[default]
     Cut,
-    /// The last step is a terminal state, like any other end (the learner of sessions 1–4). As
-    /// the observation does not show the time left, the same observation then has targets that
-    /// differ by up to the whole discounted future: kept to measure what that cost.
-    Terminal,
 }
 
 /// A learning parameter out of range: `(field, value, bound)`.
