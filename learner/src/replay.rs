@@ -358,12 +358,12 @@ mod tests {
         for _ in 0..300 {
             let w = r.sample(&mut rng, 1, 0, 4, 1).unwrap();
             for p in (0..w.time).filter(|&p| w.valid[p]) {
-                match w.nodes[p * 2] as u32 {
+                let v = w.nodes[p * 2] as u32;
+                match v {
                     11 => cut_ends += 1,
                     1004 => ended += 1,
                     _ => {}
                 }
-                let v = w.nodes[p * 2] as u32;
                 assert_eq!(
                     w.done[p],
                     v == 1004,
