@@ -191,7 +191,7 @@ impl Swarm {
             }
             children.push((
                 LEARNER.to_owned(),
-                spawn_logged(learner, &spec.log_dir, "learner")?,
+                spawn_logged(learner, &spec.log_dir, LEARNER)?,
             ));
         }
         let (tx, exits) = mpsc::unbounded_channel();

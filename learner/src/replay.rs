@@ -79,8 +79,6 @@ struct Episode {
     mask: Vec<bool>,
     actions: Vec<i64>,
     rewards: Vec<f32>,
-    /// Ended in a terminal state (set when the episode completes).
-    terminal: bool,
 }
 
 impl Episode {
@@ -197,9 +195,8 @@ impl Replay {
         open.actions.push(i64::from(t.action));
         open.rewards.push(t.reward * self.reward_scale);
         if t.last
-            && let Some(mut done) = self.open.remove(&key)
+            && let Some(done) = self.open.remove(&key)
         {
-            done.terminal = self.cut_at != Some(done.len());
             self.transitions += done.len();
             self.episodes.push_back(done);
             while self.transitions > self.capacity {
@@ -244,6 +241,7 @@ impl Replay {
                     false
                 }
             })?;
+            let terminal = self.cut_at != Some(episode.len());
             // Episode step at window position 0; negative positions are padding.
             let start = if index < burn_in {
                 -(burn_in as isize)
@@ -262,7 +260,7 @@ impl Replay {
                             .extend_from_slice(&episode.mask[step * k..(step + 1) * k]);
                         w.actions.push(episode.actions[step]);
                         w.rewards.push(episode.rewards[step]);
-                        w.done.push(episode.terminal && step + 1 == episode.len());
+                        w.done.push(terminal && step + 1 == episode.len());
                         w.valid.push(true);
                     }
                     _ => {
