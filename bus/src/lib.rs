@@ -318,6 +318,11 @@ pub struct ProcessArgs {
     /// How to join the swarm's Zenoh network.
     #[command(flatten)]
     pub bus: BusArgs,
+    /// Leave the swarm when stdin reaches its end. A launcher passes a pipe it holds, so that
+    /// its children stop with it even when it is killed outright (SIGKILL), which no signal
+    /// handler of its own can pass on.
+    #[arg(long)]
+    pub exit_with_stdin: bool,
 }
 
 /// Why a process could not join its swarm.
@@ -332,7 +337,9 @@ pub enum JoinError {
 }
 
 /// The life of every swarm process: the Zenoh session the flags describe, `body` with it and the
-/// run's keys, then the session closed whatever `body` returned.
+/// run's keys, then the session closed whatever `body` returned. With `--exit-with-stdin`,
+/// `body` is abandoned when stdin ends: the process leaves as a crashed one would (its
+/// liveliness tokens go with the session), which every peer already tolerates.
 pub async fn serve<F, Fut, E>(args: &ProcessArgs, body: F) -> Result<(), E>
 where
     F: FnOnce(Bus, swarmbridge_protocol::keys::Keys) -> Fut,
@@ -343,9 +350,50 @@ where
     let bus = Bus::open(&args.bus.config())
         .await
         .map_err(JoinError::from)?;
-    let result = body(bus.clone(), keys).await;
+    let result = if args.exit_with_stdin {
+        tokio::select! {
+            result = body(bus.clone(), keys) => result,
+            () = stdin_closed() => {
+                tracing::warn!("stdin closed: the launcher is gone; leaving the swarm");
+                Ok(())
+            }
+        }
+    } else {
+        body(bus.clone(), keys).await
+    };
     bus.close().await.ok();
     result
+}
+
+/// Resolves when stdin reaches its end or cannot be read; never if no thread can watch it.
+async fn stdin_closed() {
+    use std::io::Read;
+    let (closed, on_closed) = tokio::sync::oneshot::channel();
+    // A plain thread, not `spawn_blocking`: the runtime waits for its blocking pool when it shuts
+    // down, and this read ends only with the launcher.
+    let watcher = std::thread::Builder::new()
+        .name("stdin-watch".to_owned())
+        .spawn(move || {
+            let mut stdin = std::io::stdin().lock();
+            let mut scratch = [0_u8; 256];
+            loop {
+                match stdin.read(&mut scratch) {
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                    Ok(0) | Err(_) => break,
+                    Ok(_) => {}
+                }
+            }
+            let _ = closed.send(());
+        });
+    match watcher {
+        Ok(_) => {
+            let _ = on_closed.await;
+        }
+        Err(error) => {
+            tracing::warn!(%error, "cannot watch stdin; --exit-with-stdin has no effect");
+            std::future::pending::<()>().await;
+        }
+    }
 }
 
 /// The command-line flags every swarmbridge process takes to join a swarm.

@@ -10,7 +10,7 @@ use anyhow::{Context, Result, bail};
 use swarmbridge_bus::{Bus, BusConfig, free_loopback_port};
 use swarmbridge_protocol::keys::Keys;
 use swarmbridge_protocol::swarm::{Control, EpisodeReport, Report};
-use tokio::process::{Child, Command};
+use tokio::process::{Child, ChildStdin, Command};
 use tokio::signal::unix::{Signal, SignalKind, signal};
 use tokio::sync::mpsc;
 
@@ -72,10 +72,15 @@ pub struct Swarm {
     exits: mpsc::UnboundedReceiver<(String, std::io::Result<std::process::ExitStatus>)>,
     /// Process ids by name (`world`, `agent 0`, …, `learner`).
     pids: Vec<(String, u32)>,
-    /// SIGINT and SIGTERM to the launcher. Its children outlive it unless it stops them (Tokio's
-    /// kill-on-drop needs destructors to run, which a signal's default action skips), so
-    /// [`Swarm::next`] turns either into an error and its callers shut the swarm down.
+    /// SIGINT and SIGTERM to the launcher. A signal's default action skips destructors, so the
+    /// children would only see their stdin close and leave abruptly; [`Swarm::next`] turns
+    /// either into an error instead, and its callers shut the swarm down in order (the learner's
+    /// last checkpoint, the children's own exit).
     stop_signals: [Signal; 2],
+    /// The write ends of the children's stdin (they run with `--exit-with-stdin`). Never written:
+    /// held so that the kernel closes them when the launcher dies however it dies, SIGKILL
+    /// included, and the children then leave instead of running on as orphans.
+    _lifelines: Vec<ChildStdin>,
     /// Where the children's logs are.
     pub log_dir: PathBuf,
 }
@@ -159,6 +164,7 @@ impl Swarm {
                 &seed,
                 "--lease-ms",
                 &spec.lease_ms.to_string(),
+                "--exit-with-stdin",
             ]);
             if let Some(e) = &spec.experiment {
                 cmd.arg("--experiment").arg(e);
@@ -196,8 +202,10 @@ impl Swarm {
         }
         let (tx, exits) = mpsc::unbounded_channel();
         let mut pids = Vec::new();
+        let mut lifelines = Vec::new();
         for (name, mut child) in children {
             pids.push((name.clone(), child.id().unwrap_or(0)));
+            lifelines.extend(child.stdin.take());
             let tx = tx.clone();
             tokio::spawn(async move {
                 let status = child.wait().await;
@@ -211,6 +219,7 @@ impl Swarm {
             exits,
             pids,
             stop_signals,
+            _lifelines: lifelines,
             log_dir: spec.log_dir.clone(),
         })
     }
@@ -278,7 +287,7 @@ fn spawn_logged(mut cmd: Command, dir: &Path, name: &str) -> Result<Child> {
     let log = dir.join(format!("{name}.log"));
     let file =
         std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
-    cmd.stdin(Stdio::null())
+    cmd.stdin(Stdio::piped())
         .stdout(file.try_clone()?)
         .stderr(file)
         .kill_on_drop(true);

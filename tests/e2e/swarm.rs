@@ -137,36 +137,39 @@ fn children_of(pid: u32) -> Vec<String> {
         .collect()
 }
 
-/// A launcher sent SIGTERM (which takes its swarm down) if the test fails before it does.
-struct Terminating(Option<std::process::Child>);
+/// A launcher process, and its swarm's processes killed if the test fails before they are gone.
+struct Launcher(std::process::Child);
 
-impl Terminating {
-    fn terminate(&self) -> bool {
-        self.0.as_ref().is_some_and(|child| {
-            Command::new("kill")
-                .args(["-TERM", &child.id().to_string()])
-                .status()
-                .is_ok_and(|s| s.success())
-        })
+impl Launcher {
+    fn signal(&self, sig: &str) -> bool {
+        Command::new("kill")
+            .args([sig, &self.0.id().to_string()])
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
     }
 }
 
-impl Drop for Terminating {
+impl Drop for Launcher {
     fn drop(&mut self) {
-        if self.terminate()
-            && let Some(child) = &mut self.0
-        {
-            let _ = child.wait();
+        if self.signal("-TERM") {
+            let _ = self.0.wait();
+        }
+        for left in children_of(self.0.id()) {
+            if let Some(pid) = left.split_whitespace().next() {
+                let _ = Command::new("kill").args(["-KILL", pid]).status();
+            }
         }
     }
 }
 
-#[test]
-fn a_terminated_launcher_stops_its_swarm() {
-    let scratch = Scratch::new("sigterm");
-    // Far more episodes than the test waits for: only the signal ends this run.
+/// Starts `swarmbridge run` on far more episodes than the test waits for, sends the launcher
+/// `sig` once its world and three agents run, and returns its exit status and stderr after
+/// every child has gone as well.
+fn stop_the_launcher_with(name: &str, sig: &str) -> (std::process::ExitStatus, String) {
+    let scratch = Scratch::new(name);
     let file = scratch.experiment("e", &experiment(3, true, "random", 2, 100_000));
-    let mut launcher = Terminating(Some(
+    let mut launcher = Launcher(
         Command::new(bin_dir().join("swarmbridge"))
             .args(["run", "--lease-ms", "500", "--experiment"])
             .arg(&file)
@@ -176,20 +179,23 @@ fn a_terminated_launcher_stops_its_swarm() {
             .stderr(Stdio::piped())
             .spawn()
             .unwrap(),
-    ));
-    let pid = launcher.0.as_ref().unwrap().id();
+    );
+    let pid = launcher.0.id();
     let deadline = Instant::now() + Duration::from_secs(120);
     while children_of(pid).len() < 4 {
         assert!(Instant::now() < deadline, "the swarm never started");
         std::thread::sleep(Duration::from_millis(100));
     }
-    assert!(launcher.terminate());
-    let out = launcher.0.take().unwrap().wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "a stopped run is not a success");
-    assert!(stderr.contains("SIGTERM"), "{stderr}");
-    // The launcher waits for its children (killing stragglers after its grace period); a
-    // straggler's SIGKILL may land just after the launcher exits, hence the short wait.
+    assert!(launcher.signal(sig));
+    // Read to the end before waiting, as `wait_with_output` would: a full pipe would block it.
+    let mut stderr = String::new();
+    if let Some(mut pipe) = launcher.0.stderr.take() {
+        std::io::Read::read_to_string(&mut pipe, &mut stderr).unwrap();
+    }
+    let status = launcher.0.wait().unwrap();
+    // After SIGTERM the launcher waits for its children (killing stragglers after its grace
+    // period), and a straggler's SIGKILL may land just after it exits; after SIGKILL the
+    // children leave on their own when their stdin closes. Hence a wait in both cases.
     let deadline = Instant::now() + Duration::from_secs(10);
     loop {
         let left = children_of(pid);
@@ -199,4 +205,19 @@ fn a_terminated_launcher_stops_its_swarm() {
         assert!(Instant::now() < deadline, "left running: {left:?}");
         std::thread::sleep(Duration::from_millis(100));
     }
+    (status, stderr)
+}
+
+#[test]
+fn a_terminated_launcher_stops_its_swarm() {
+    let (status, stderr) = stop_the_launcher_with("sigterm", "-TERM");
+    assert!(!status.success(), "a stopped run is not a success");
+    assert!(stderr.contains("SIGTERM"), "{stderr}");
+}
+
+#[test]
+fn a_killed_launcher_takes_its_swarm_with_it() {
+    use std::os::unix::process::ExitStatusExt;
+    let (status, _) = stop_the_launcher_with("sigkill", "-KILL");
+    assert_eq!(status.signal(), Some(9), "{status}");
 }
