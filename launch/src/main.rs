@@ -29,6 +29,8 @@ enum Command {
     Eval(commands::eval::Args),
     /// The table (Markdown) and training curves (SVG) of the given runs.
     Report(commands::report::Args),
+    /// Audit a recording again (`run --record`), episode by episode; optionally plot its tracks.
+    Audit(commands::audit::Args),
 }
 
 /// Runs an async command on a multi-threaded runtime (Zenoh needs one).
@@ -52,6 +54,7 @@ fn main() -> ExitCode {
         Command::Train(args) => block_on(commands::train::run(&args)),
         Command::Eval(args) => block_on(commands::eval::run(&args)),
         Command::Report(args) => commands::report::run(&args),
+        Command::Audit(args) => commands::audit::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -29,6 +29,8 @@ pub struct SwarmSpec {
     pub lease_ms: u64,
     /// Where `sb-world` and `sb-agent` are (see [`bin_dir`]).
     pub bin_dir: PathBuf,
+    /// Extra arguments of the world (`--record FILE`).
+    pub world_args: Vec<String>,
     /// Extra arguments of every agent (`--checkpoint DIR` for evaluation).
     pub agent_args: Vec<String>,
     /// Spawn a learner too (training).
@@ -55,6 +57,7 @@ impl SwarmSpec {
             log_dir,
             lease_ms: 1000,
             bin_dir: bin_dir()?,
+            world_args: Vec::new(),
             agent_args: Vec::new(),
             learner: None,
         })
@@ -176,6 +179,7 @@ impl Swarm {
         if let Some(n) = spec.episodes {
             world.args(["--episodes", &n.to_string()]);
         }
+        world.args(&spec.world_args);
         children.push((WORLD.to_owned(), spawn_logged(world, &spec.log_dir, WORLD)?));
         for i in 0..spec.agents {
             let mut agent = Command::new(bins.join("sb-agent"));

@@ -7,7 +7,8 @@
 //! independent safety audit, the episode metrics, and a reference runner that applies
 //! Algorithm 1 directly.
 //!
-//! No I/O beyond parsing TOML text, no async: everything is deterministic given its seeds
+//! No I/O of its own (it parses TOML text, and reads and writes recordings on the caller's
+//! readers and writers), no async: everything is deterministic given its seeds
 //! (ChaCha8). Task positions are normalized arena units (1 unit = `arena_scale_m` metres); the
 //! UAV model and the safety filter work in metres, and [`TaskConfig::to_metres`] /
 //! [`TaskConfig::to_normalized`] convert.
@@ -23,6 +24,7 @@ pub mod metrics;
 pub mod observation;
 pub mod policy;
 pub mod radio;
+pub mod recording;
 pub mod reward;
 pub mod targets;
 
@@ -40,5 +42,9 @@ pub use observation::{
 };
 pub use policy::{DecisionInput, Policy, RandomPolicy, SlotHeuristic};
 pub use radio::RadioGraph;
+pub use recording::{
+    EpisodeAudit, Frame, Header, RecordEvery, RecordingError, RecordingReader, RecordingWriter,
+    StepEnd, reaudit,
+};
 pub use reward::{TeamReward, team_reward};
 pub use targets::{Pick, Targets};

@@ -8,11 +8,17 @@ use std::time::{Duration, Instant};
 use swarmbridge_e2e::{Scratch, bin_dir};
 
 fn run(scratch: &Scratch, experiment: &str) -> serde_json::Value {
+    run_with(scratch, experiment, &[])
+}
+
+/// `swarmbridge run` on `experiment` with `extra` arguments; its JSON summary.
+fn run_with(scratch: &Scratch, experiment: &str, extra: &[&std::ffi::OsStr]) -> serde_json::Value {
     let file = scratch.experiment("e", experiment);
     let json = scratch.0.join("summary.json");
     let out = Command::new(bin_dir().join("swarmbridge"))
         .args(["run", "--lease-ms", "500", "--experiment"])
         .arg(&file)
+        .args(extra)
         .arg("--json")
         .arg(&json)
         .arg("--log-dir")
@@ -92,6 +98,75 @@ fn without_the_filter_the_audit_sees_violations() {
         );
         assert_eq!(v["interventions_mean"].as_f64(), Some(0.0));
     }
+}
+
+/// A run recorded after every integration step and audited again by `swarmbridge audit`: per
+/// episode, the same violations, minimum distance (to the bit) and coverage as the world's own
+/// reports; and one track plot per episode.
+#[test]
+fn a_recorded_run_audits_again_to_the_worlds_own_figures() {
+    let scratch = Scratch::new("record");
+    let recording = scratch.0.join("run.jsonl");
+    // Without the filter, so that there are violations to agree on.
+    let v = run_with(
+        &scratch,
+        "name = \"rec\"\npolicy = \"random\"\n[run]\narenas = 2\nepisodes = 4\n\
+         [task]\nagents = 3\nepisode_steps = 40\n[task.filter]\nenabled = false\n",
+        &[
+            "--record".as_ref(),
+            recording.as_os_str(),
+            "--record-every".as_ref(),
+            "integration".as_ref(),
+        ],
+    );
+    let (json, plots) = (scratch.0.join("audit.json"), scratch.0.join("plots"));
+    let out = Command::new(bin_dir().join("swarmbridge"))
+        .arg("audit")
+        .arg(&recording)
+        .arg("--json")
+        .arg(&json)
+        .arg("--plot")
+        .arg(&plots)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let audit: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+    let audited = audit["episodes"].as_array().unwrap();
+    let reported = v["per_episode"].as_array().unwrap();
+    assert_eq!(audited.len(), 4);
+    assert_eq!(reported.len(), 4);
+    for r in reported {
+        let a = audited
+            .iter()
+            .find(|a| a["arena"] == r["arena"] && a["episode"] == r["episode"])
+            .unwrap_or_else(|| panic!("episode {r} not in the recording"));
+        let totals = &a["audit"];
+        let violations: u64 = ["set_conflicts", "collisions", "outside_outer"]
+            .iter()
+            .map(|k| totals[k].as_u64().unwrap())
+            .sum();
+        assert_eq!(Some(violations), r["safety_violations"].as_u64(), "{a} {r}");
+        assert_eq!(totals["collisions"], r["collisions"], "{a} {r}");
+        assert_eq!(totals["min_distance_m"], r["min_distance_m"], "{a} {r}");
+        let coverage =
+            (a["coverage_pct"].as_f64().unwrap() - r["coverage"].as_f64().unwrap()).abs();
+        assert!(coverage < 1e-9, "{a} {r}");
+        assert_eq!(a["decision_steps"].as_u64(), Some(40));
+        assert_eq!(a["frames"], totals["integration_steps"]);
+    }
+    assert_eq!(audit["safety_violations"], v["safety_violations"]);
+    assert!(v["safety_violations"].as_u64().unwrap() > 0, "{v}");
+    assert_eq!(std::fs::read_dir(&plots).unwrap().count(), 4);
+    assert!(
+        std::fs::read_to_string(plots.join("arena1-episode1.svg"))
+            .unwrap()
+            .contains("<svg")
+    );
 }
 
 #[test]

@@ -55,6 +55,7 @@ impl Scratch {
             log_dir: self.0.join("logs"),
             lease_ms: 500,
             bin_dir: bin_dir(),
+            world_args: Vec::new(),
             agent_args: Vec::new(),
             learner: None,
         }

@@ -7,6 +7,8 @@ use anyhow::Result;
 use clap::Parser;
 use swarmbridge_bus::ProcessArgs;
 use swarmbridge_task::experiment::Experiment;
+use swarmbridge_task::recording::RecordEvery;
+use swarmbridge_world::node::RecordTo;
 
 /// The world process: arenas, dynamics, targets, radio, reward, audit.
 #[derive(Debug, Parser)]
@@ -18,6 +20,13 @@ struct Args {
     /// Override the experiment's number of episodes.
     #[arg(long)]
     episodes: Option<usize>,
+    /// Record every arena to this file (JSON lines, docs/recording.md).
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
+    /// Frames of the recording: at the end of each "decision" step, or after every
+    /// "integration" step (what the audit saw; far larger).
+    #[arg(long, default_value_t = RecordEvery::Decision, requires = "record")]
+    record_every: RecordEvery,
     #[command(flatten)]
     process: ProcessArgs,
 }
@@ -31,8 +40,12 @@ async fn main() -> Result<()> {
         experiment.run.episodes = episodes;
         experiment.validate()?;
     }
+    let record = args.record.map(|path| RecordTo {
+        path,
+        every: args.record_every,
+    });
     swarmbridge_bus::serve(&args.process, |bus, keys| async move {
-        swarmbridge_world::node::run(&bus, &keys, &experiment).await
+        swarmbridge_world::node::run(&bus, &keys, &experiment, record.as_ref()).await
     })
     .await
 }

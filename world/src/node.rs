@@ -1,6 +1,8 @@
 //! The world process's I/O shell: Zenoh in, [`ArenaRunner`]s in the middle, Zenoh out.
 
 use std::collections::BTreeMap;
+use std::io::BufWriter;
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
@@ -11,22 +13,83 @@ use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::swarm::{AgentToWorld, ArenaEvent, Control, Report, WorldToAgent};
 use swarmbridge_task::arena::Arena;
 use swarmbridge_task::experiment::{Clock, Experiment};
+use swarmbridge_task::recording::{Header, RecordEvery, RecordingWriter};
+use swarmbridge_uav::Design;
 
 use crate::runner::{ArenaRunner, advance_lockstep};
 
 /// How long the world waits for every agent to appear before giving up.
 const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
 
-/// Runs an experiment's arenas to completion over the bus.
-pub async fn run(bus: &Bus, keys: &Keys, experiment: &Experiment) -> Result<()> {
+/// Where and how often the world records its arenas (DESIGN §6, `docs/recording.md`).
+#[derive(Debug, Clone)]
+pub struct RecordTo {
+    /// The recording's file (created, or replaced).
+    pub path: PathBuf,
+    /// The frame rate.
+    pub every: RecordEvery,
+}
+
+/// An open recording.
+struct Recorder {
+    writer: RecordingWriter<BufWriter<std::fs::File>>,
+    path: PathBuf,
+}
+
+impl Recorder {
+    fn create(to: &RecordTo, header: &Header) -> Result<Self> {
+        let file = std::fs::File::create(&to.path)
+            .with_context(|| format!("creating the recording {}", to.path.display()))?;
+        let writer = RecordingWriter::new(BufWriter::new(file), header)
+            .with_context(|| format!("writing {}", to.path.display()))?;
+        Ok(Self {
+            writer,
+            path: to.path.clone(),
+        })
+    }
+
+    /// Writes the frames the arenas kept. Plain blocking writes on the runtime's thread: they go
+    /// to a buffer, and the world's loop is the only task of this process that could wait.
+    fn write(&mut self, runners: &mut [ArenaRunner]) -> Result<()> {
+        for frame in runners.iter_mut().flat_map(ArenaRunner::take_frames) {
+            self.writer
+                .write(&frame)
+                .with_context(|| format!("writing {}", self.path.display()))?;
+        }
+        Ok(())
+    }
+
+    fn finish(mut self, runners: &mut [ArenaRunner]) -> Result<()> {
+        self.write(runners)?;
+        self.writer
+            .flush()
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+}
+
+/// Runs an experiment's arenas to completion over the bus, recording them if asked.
+pub async fn run(
+    bus: &Bus,
+    keys: &Keys,
+    experiment: &Experiment,
+    record: Option<&RecordTo>,
+) -> Result<()> {
     let n = experiment.task.agents;
-    let design = experiment.design()?;
+    let model = experiment.model_config()?;
+    let design = Design::new(model.clone())?;
     let mut runners = Vec::with_capacity(experiment.run.arenas);
     for a in 0..experiment.run.arenas {
         let arena =
             Arena::new(experiment.task.clone(), design.clone()).context("building an arena")?;
-        runners.push(ArenaRunner::new(a as u16, arena, experiment));
+        let mut runner = ArenaRunner::new(a as u16, arena, experiment);
+        if let Some(to) = record {
+            runner.record(to.every);
+        }
+        runners.push(runner);
     }
+    let mut recorder = record
+        .map(|to| Recorder::create(to, &Header::new(experiment, model, &design, to.every)))
+        .transpose()?;
 
     let _token = bus.token(&keys.alive_world()).await?;
     let mut inbox = bus.subscribe::<AgentToWorld>(&keys.world_inbox()).await?;
@@ -90,6 +153,9 @@ pub async fn run(bus: &Bus, keys: &Keys, experiment: &Experiment) -> Result<()> 
                 &mut reports,
             );
         }
+        if let Some(r) = &mut recorder {
+            r.write(&mut runners)?;
+        }
         send_events(bus, keys, n, &mut events, &mut awaiting_since).await?;
         if !reports.is_empty() {
             bus.put(
@@ -145,7 +211,7 @@ pub async fn run(bus: &Bus, keys: &Keys, experiment: &Experiment) -> Result<()> 
             command = control.recv() => {
                 if matches!(command, Some((_, Control::Shutdown)) | None) {
                     tracing::info!("shutdown requested");
-                    return Ok(());
+                    return recorder.map_or(Ok(()), |r| r.finish(&mut runners));
                 }
             }
             () = sleep_until(wait_until) => {
@@ -158,6 +224,9 @@ pub async fn run(bus: &Bus, keys: &Keys, experiment: &Experiment) -> Result<()> 
                 }
             }
         }
+    }
+    if let Some(r) = recorder {
+        r.finish(&mut runners)?;
     }
     let steps: u64 = runners.iter().map(ArenaRunner::decision_steps).sum();
     let rate = steps as f64 / started.elapsed().as_secs_f64().max(1e-9);

@@ -31,6 +31,8 @@ use swarmbridge_task::arena::Arena;
 use swarmbridge_task::audit::Auditor;
 use swarmbridge_task::experiment::Experiment;
 use swarmbridge_task::metrics::{EpisodeMetrics, EpisodeTally};
+use swarmbridge_task::recording::{Frame, RecordEvery, StepEnd};
+use swarmbridge_task::reward::TeamReward;
 
 /// Where an arena is in its cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -81,6 +83,9 @@ pub struct ArenaRunner {
     rewards: Vec<f64>,
     episode_ended: bool,
     decision_steps: u64,
+    /// Frames are kept for the node to write when set ([`Self::record`]).
+    record: Option<RecordEvery>,
+    frames: Vec<Frame>,
 }
 
 impl ArenaRunner {
@@ -112,6 +117,8 @@ impl ArenaRunner {
             rewards: vec![0.0; n],
             episode_ended: false,
             decision_steps: 0,
+            record: None,
+            frames: Vec::new(),
             arena,
         }
     }
@@ -125,6 +132,16 @@ impl ArenaRunner {
         self.seed = experiment.episode_seed(usize::from(self.id), 0);
         self.arena.reset(self.seed);
         self.emit_decide(out);
+    }
+
+    /// Keeps a frame of the arena at this rate from now on, for [`Self::take_frames`].
+    pub fn record(&mut self, every: RecordEvery) {
+        self.record = Some(every);
+    }
+
+    /// The frames kept since the last call, in time order.
+    pub fn take_frames(&mut self) -> Vec<Frame> {
+        std::mem::take(&mut self.frames)
     }
 
     /// The arena.
@@ -278,17 +295,42 @@ impl ArenaRunner {
         self.arena.integrate();
         self.auditor
             .observe(self.arena.states(), self.arena.setpoints());
-        if step + 1 < self.arena.integration_steps() {
+        let last = step + 1 == self.arena.integration_steps();
+        // Taken before the decision step ends: the end moves the targets and may reset the arena.
+        let frame = self
+            .record
+            .filter(|&every| last || every == RecordEvery::Integration)
+            .map(|_| {
+                Frame::of(
+                    &self.arena,
+                    self.id,
+                    self.episode as u32,
+                    self.seed,
+                    step,
+                    self.triggered,
+                )
+            });
+        if last {
+            let reward = self.end_decision_step(experiment, reports);
+            self.frames.extend(frame.map(|f| Frame {
+                end: Some(StepEnd::of(&reward)),
+                ..f
+            }));
+        } else {
+            self.frames.extend(frame);
             self.phase = Phase::Flying {
                 step: step + 1,
                 tracked: false,
             };
-        } else {
-            self.end_decision_step(experiment, reports);
         }
     }
 
-    fn end_decision_step(&mut self, experiment: &Experiment, reports: &mut Vec<EpisodeReport>) {
+    /// Ends the decision step (and the episode, if it is over); returns the step's team reward.
+    fn end_decision_step(
+        &mut self,
+        experiment: &Experiment,
+        reports: &mut Vec<EpisodeReport>,
+    ) -> TeamReward {
         let end = self.arena.end_decision_step();
         self.decision_steps += 1;
         let filter = &self.arena.config().filter;
@@ -313,7 +355,7 @@ impl ArenaRunner {
             self.episode += 1;
             if self.episode >= self.episodes {
                 self.phase = Phase::Finished;
-                return;
+                return end.reward;
             }
             self.seed = experiment.episode_seed(usize::from(self.id), self.episode);
             self.arena.reset(self.seed);
@@ -322,6 +364,7 @@ impl ArenaRunner {
             self.episode_ended = true;
         }
         self.phase = Phase::Boundary;
+        end.reward
     }
 
     fn report(&self, m: &EpisodeMetrics) -> EpisodeReport {
@@ -540,6 +583,52 @@ mod tests {
                 .iter()
                 .all(|rep| rep.decision_steps == 3 && rep.safety_violations == 0)
         );
+    }
+
+    /// A recording arena keeps one frame per decision step (or per integration step), each
+    /// decision step's last frame with its end, the blocked agents as they replied, episodes
+    /// and seeds as reported.
+    #[test]
+    fn a_recording_runner_keeps_the_frames_of_its_rate() {
+        for every in [RecordEvery::Decision, RecordEvery::Integration] {
+            let (mut r, e) = runner(2, 3);
+            r.record(every);
+            let (mut out, mut reports, mut frames) = (Vec::new(), Vec::new(), Vec::new());
+            r.start(&e, &mut out);
+            while !r.finished() {
+                for (agent, event) in std::mem::take(&mut out) {
+                    let mut answer =
+                        reply(&event, event.setpoint, event.setpoint, Wake::NextDecision);
+                    answer.blocked = agent == 2;
+                    assert!(r.apply(usize::from(agent), &answer));
+                }
+                advance_alone(&mut r, &e, &mut out, &mut reports);
+                frames.extend(r.take_frames());
+            }
+            let per_step = match every {
+                RecordEvery::Decision => 1,
+                RecordEvery::Integration => r.arena().integration_steps(),
+            };
+            assert_eq!(frames.len(), 2 * 3 * per_step, "{every}");
+            let ends: Vec<&Frame> = frames.iter().filter(|f| f.end.is_some()).collect();
+            assert_eq!(ends.len(), 2 * 3);
+            assert!(
+                ends.iter()
+                    .all(|f| f.integration_step + 1 == r.arena().integration_steps())
+            );
+            assert!(frames.iter().all(|f| f.blocked == [2]));
+            for (episode, report) in reports.iter().enumerate() {
+                let seed = e.episode_seed(0, episode);
+                let of_episode = frames.iter().filter(|f| f.episode as usize == episode);
+                assert!(of_episode.clone().all(|f| f.seed == seed));
+                let steps: Vec<usize> = of_episode
+                    .filter(|f| f.end.is_some())
+                    .map(|f| f.decision_step)
+                    .collect();
+                assert_eq!(steps, [0, 1, 2]);
+                assert_eq!(report.decision_steps, 3);
+            }
+        }
     }
 
     /// An agent that asks to be woken in E_s gets Track only when its state is there, at most

@@ -69,6 +69,7 @@ pub async fn evaluate(
     episodes: usize,
     log_dir: PathBuf,
     lease_ms: u64,
+    world_args: Vec<String>,
 ) -> Result<RunSummary> {
     let experiment = evaluation_of(training, episodes)?;
     let design = experiment.design()?;
@@ -85,6 +86,7 @@ pub async fn evaluate(
     write_experiment(&experiment, &file)?;
     let spec = SwarmSpec {
         lease_ms,
+        world_args,
         agent_args: vec!["--checkpoint".to_owned(), checkpoint.display().to_string()],
         ..SwarmSpec::new(Some(file), experiment.task.agents, log_dir)?
     };
@@ -109,6 +111,7 @@ pub async fn run(args: &Args) -> Result<()> {
         args.episodes,
         log_dir,
         args.output.lease_ms,
+        args.output.world_args()?,
     )
     .await?;
     print_row(&summary);

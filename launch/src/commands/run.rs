@@ -3,12 +3,13 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use swarmbridge_protocol::swarm::EpisodeReport;
 use swarmbridge_task::experiment::Experiment;
 use swarmbridge_task::metrics::MeanStd;
+use swarmbridge_task::recording::RecordEvery;
 
 use crate::swarm::{Swarm, SwarmEvent, SwarmSpec, WORLD};
 
@@ -41,6 +42,14 @@ pub struct Output {
     /// Transport lease of every process, ms (how fast a frozen process is declared gone).
     #[arg(long, default_value_t = 1000)]
     pub lease_ms: u64,
+    /// Record every arena to this file, JSON lines (docs/recording.md): for `swarmbridge audit`,
+    /// replays and plots.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// The recording's frames: at the end of each "decision" step, or after every "integration"
+    /// step (what the world's audit saw; about 600 times larger by default).
+    #[arg(long, default_value_t = RecordEvery::Decision, requires = "record")]
+    pub record_every: RecordEvery,
 }
 
 impl Output {
@@ -54,6 +63,30 @@ impl Output {
                 std::time::UNIX_EPOCH.elapsed()?.as_secs()
             )),
         })
+    }
+
+    /// The world's arguments for `--record`, checked here so that a bad path is one clear
+    /// error rather than a world that exits at start-up.
+    pub fn world_args(&self) -> Result<Vec<String>> {
+        let Some(path) = &self.record else {
+            return Ok(Vec::new());
+        };
+        let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+        if let Some(dir) = dir
+            && !dir.is_dir()
+        {
+            bail!(
+                "--record {}: {} is not a directory",
+                path.display(),
+                dir.display()
+            );
+        }
+        Ok(vec![
+            "--record".to_owned(),
+            path.display().to_string(),
+            "--record-every".to_owned(),
+            self.record_every.to_string(),
+        ])
     }
 
     /// Writes a summary to `--json`, if given.
@@ -227,6 +260,7 @@ pub async fn run(args: &Args) -> Result<()> {
     let spec = SwarmSpec {
         episodes: args.episodes,
         lease_ms: args.output.lease_ms,
+        world_args: args.output.world_args()?,
         ..SwarmSpec::new(args.experiment.clone(), experiment.task.agents, log_dir)?
     };
     eprintln!(

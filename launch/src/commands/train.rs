@@ -198,6 +198,7 @@ pub async fn run(args: &Args) -> Result<()> {
             args.eval_episodes,
             run_dir.join("logs").join("eval"),
             args.lease_ms,
+            Vec::new(),
         )
         .await?;
         print_row(&summary);
