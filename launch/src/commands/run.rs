@@ -47,7 +47,7 @@ pub struct Output {
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
     /// The recording's frames: at the end of each "decision" step, or after every "integration"
-    /// step (what the world's audit saw; about 600 times larger by default).
+    /// step (what the world's audit saw; 120 times larger with the default model and task).
     #[arg(long, default_value_t = RecordEvery::Decision, requires = "record")]
     pub record_every: RecordEvery,
 }
