@@ -466,11 +466,10 @@ mod tests {
 
     #[test]
     fn the_reaudit_is_the_audit_of_the_same_states() {
-        let (_, bytes, _) = recorded(RecordEvery::Integration, 2, 2);
+        let (header, bytes, _) = recorded(RecordEvery::Integration, 2, 2);
         let audits = reaudit(RecordingReader::new(bytes.as_slice()).unwrap()).unwrap();
         assert_eq!(audits.len(), 2);
         // Replays the first episode and audits it directly.
-        let (header, _, _) = recorded(RecordEvery::Integration, 0, 2);
         let design = Design::new(header.model.clone()).unwrap();
         let mut arena = Arena::new(header.experiment.task.clone(), design.clone()).unwrap();
         let mut auditor = Auditor::new(&design, &header.experiment.task);
