@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
+use std::sync::Mutex;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
@@ -11,8 +12,8 @@ use swarmbridge_bus::{Bus, BusConfig, free_loopback_port};
 use swarmbridge_protocol::keys::Keys;
 use swarmbridge_protocol::swarm::{Control, EpisodeReport, Report};
 use tokio::process::{Child, ChildStdin, Command};
-use tokio::signal::unix::{Signal, SignalKind, signal};
-use tokio::sync::mpsc;
+use tokio::signal::unix::{SignalKind, signal};
+use tokio::sync::{mpsc, watch};
 
 /// What to spawn.
 #[derive(Debug, Clone)]
@@ -75,11 +76,11 @@ pub struct Swarm {
     exits: mpsc::UnboundedReceiver<(String, std::io::Result<std::process::ExitStatus>)>,
     /// Process ids by name (`world`, `agent 0`, …, `learner`).
     pids: Vec<(String, u32)>,
-    /// SIGINT and SIGTERM to the launcher. A signal's default action skips destructors, so the
-    /// children would only see their stdin close and leave abruptly; [`Swarm::next`] turns
-    /// either into an error instead, and its callers shut the swarm down in order (the learner's
-    /// last checkpoint, the children's own exit).
-    stop_signals: [Signal; 2],
+    /// SIGINT or SIGTERM to the launcher, latched ([`stop_signals`]). A signal's default action
+    /// skips destructors, so the children would only see their stdin close and leave abruptly;
+    /// [`Swarm::next`] turns either into an error instead, and its callers shut the swarm down in
+    /// order (the learner's last checkpoint, the children's own exit).
+    stop: watch::Receiver<Option<StopSignal>>,
     /// The write ends of the children's stdin (they run with `--exit-with-stdin`). Never written:
     /// held so that the kernel closes them when the launcher dies however it dies, SIGKILL
     /// included, and the children then leave instead of running on as orphans.
@@ -138,10 +139,7 @@ impl Swarm {
         .await
         .context("opening the launcher's Zenoh session")?;
         let reports = bus.subscribe::<Report>(&keys.report()).await?;
-        let stop_signals = [
-            signal(SignalKind::interrupt()).context("listening for SIGINT")?,
-            signal(SignalKind::terminate()).context("listening for SIGTERM")?,
-        ];
+        let stop = stop_signals()?;
         std::fs::create_dir_all(&spec.log_dir)
             .with_context(|| format!("creating log directory {}", spec.log_dir.display()))?;
 
@@ -222,7 +220,7 @@ impl Swarm {
             reports,
             exits,
             pids,
-            stop_signals,
+            stop,
             _lifelines: lifelines,
             log_dir: spec.log_dir.clone(),
         })
@@ -231,10 +229,8 @@ impl Swarm {
     /// The next event; an error if the launcher was sent SIGINT or SIGTERM (the caller then
     /// shuts the swarm down, as after any error).
     pub async fn next(&mut self) -> Result<SwarmEvent> {
-        let [interrupt, terminate] = &mut self.stop_signals;
         tokio::select! {
-            _ = interrupt.recv() => bail!("interrupted (SIGINT); stopping the swarm"),
-            _ = terminate.recv() => bail!("terminated (SIGTERM); stopping the swarm"),
+            signal = stopped(&mut self.stop) => bail!("{signal}; stopping the swarm"),
             report = self.reports.recv() => match report {
                 Some((_, Report::Episodes(list))) => Ok(SwarmEvent::Episodes(list)),
                 Some((_, Report::Done { decision_steps_per_s })) => Ok(SwarmEvent::Done { decision_steps_per_s }),
@@ -284,6 +280,99 @@ impl Swarm {
         }
         self.bus.close().await.ok();
         Ok(())
+    }
+}
+
+/// A signal that stops the launcher.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopSignal {
+    /// SIGINT (Ctrl-C).
+    Interrupt,
+    /// SIGTERM.
+    Terminate,
+}
+
+impl std::fmt::Display for StopSignal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Interrupt => "interrupted (SIGINT)",
+            Self::Terminate => "terminated (SIGTERM)",
+        })
+    }
+}
+
+/// The first SIGINT or SIGTERM this process received since the first call, latched.
+///
+/// The first call installs the handlers for good, on a thread of their own, so one command's
+/// several swarms (a training and its evaluation, a benchmark's runs) share them: a signal that
+/// arrives between two swarms stops the next one at once instead of being lost, which is what
+/// per-swarm streams did (tokio delivers a signal only to streams that existed when it came,
+/// and its handler, once installed, replaces the default action that would have ended the
+/// process). Being on their own thread, they outlive any one runtime.
+pub fn stop_signals() -> Result<watch::Receiver<Option<StopSignal>>> {
+    static STOP: Mutex<Option<watch::Receiver<Option<StopSignal>>>> = Mutex::new(None);
+    let mut stop = STOP
+        .lock()
+        .map_err(|_| anyhow::anyhow!("the stop-signal registry was poisoned"))?;
+    if let Some(rx) = stop.as_ref() {
+        return Ok(rx.clone());
+    }
+    let (tx, rx) = watch::channel(None);
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    std::thread::Builder::new()
+        .name("stop-signals".into())
+        .spawn(move || {
+            let listen = || -> std::io::Result<_> {
+                let runtime = tokio::runtime::Builder::new_current_thread()
+                    .enable_all()
+                    .build()?;
+                let signals = runtime.block_on(async {
+                    Ok::<_, std::io::Error>((
+                        signal(SignalKind::interrupt())?,
+                        signal(SignalKind::terminate())?,
+                    ))
+                })?;
+                Ok((runtime, signals))
+            };
+            let (runtime, (mut interrupt, mut terminate)) = match listen() {
+                Ok(listening) => {
+                    let _ = ready_tx.send(Ok(()));
+                    listening
+                }
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e));
+                    return;
+                }
+            };
+            runtime.block_on(async move {
+                let first = tokio::select! {
+                    _ = interrupt.recv() => StopSignal::Interrupt,
+                    _ = terminate.recv() => StopSignal::Terminate,
+                };
+                // Latched: the value stays for every receiver, and tokio's handlers stay
+                // installed after the streams drop, so later signals change nothing.
+                tx.send_replace(Some(first));
+            });
+        })
+        .context("starting the stop-signal thread")?;
+    ready_rx
+        .recv()
+        .context("the stop-signal thread ended before listening")?
+        .context("listening for SIGINT and SIGTERM")?;
+    *stop = Some(rx.clone());
+    Ok(rx)
+}
+
+/// Resolves once a stop signal has been received (at once if it already was).
+async fn stopped(stop: &mut watch::Receiver<Option<StopSignal>>) -> StopSignal {
+    loop {
+        if let Some(signal) = *stop.borrow_and_update() {
+            return signal;
+        }
+        if stop.changed().await.is_err() {
+            // The listener ended without a signal (it cannot once listening): none will come.
+            return std::future::pending().await;
+        }
     }
 }
 
