@@ -16,9 +16,9 @@ use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::swarm::{Control, Report};
 use swarmbridge_qnet::checkpoint::{self, CheckpointState};
 use swarmbridge_qnet::{QNetConfig, Trainer};
-use swarmbridge_task::TimeLimit;
 use swarmbridge_task::experiment::Experiment;
 use swarmbridge_task::observation::ObservationLayout;
+use swarmbridge_task::{Mixing, TimeLimit};
 
 use crate::replay::{Replay, Shape};
 use crate::schedule::{self, Counters};
@@ -131,12 +131,18 @@ pub async fn run(
         TimeLimit::Cut => Some(experiment.task.episode_steps),
         TimeLimit::Terminal => None,
     };
-    let mut replay = Replay::new(shape, l.replay_capacity, l.reward_scale, cut_at);
+    let group = match l.mixing {
+        Mixing::Independent => 1,
+        Mixing::Vdn => experiment.task.agents,
+    };
+    let mut replay = Replay::new(shape, l.replay_capacity, l.reward_scale, cut_at, group);
     let mut rng = ChaCha8Rng::seed_from_u64(l.seed ^ state.gradient_steps);
     let params = swarmbridge_qnet::DqnParams {
         gamma: l.gamma,
         n_step: l.n_step,
         huber_delta: 1.0,
+        group,
+        negative_td_weight: l.negative_td_weight,
     };
     let mut dashboard = Dashboard::create(run_dir).context("opening the dashboard logs")?;
 
@@ -181,7 +187,13 @@ pub async fn run(
         }
     };
     push(bus, &trainer, &mut state).await?;
-    tracing::info!(env_steps = l.env_steps, "learner ready");
+    tracing::info!(
+        env_steps = l.env_steps,
+        mixing = ?l.mixing,
+        agents_per_sample = group,
+        negative_td_weight = l.negative_td_weight,
+        "learner ready"
+    );
 
     let stop = loop {
         // Everything that arrived, before deciding what to do.

@@ -12,6 +12,12 @@
 //! Only complete episodes are sampled, and whole episodes are evicted, oldest first, to keep at
 //! most `capacity` transitions. Pure data, no tensors: the learner turns a [`Window`] batch into
 //! tensors.
+//!
+//! For value decomposition (`learning.mixing = "vdn"`) the replay keeps *joint* episodes: the
+//! `group` agents' episodes of one arena's episode, stored once all of them are complete, and
+//! samples them together, each sample `group` windows over the same decision steps (agents in
+//! ascending id), so the loss can mix their values step by step. Independent learning is the
+//! group of one.
 
 use std::collections::{HashMap, VecDeque};
 
@@ -87,6 +93,19 @@ impl Episode {
     }
 }
 
+/// One arena episode's complete episodes of `group` agents, by ascending agent id; all have the
+/// same length.
+#[derive(Debug)]
+struct Joint {
+    members: Vec<Episode>,
+}
+
+impl Joint {
+    fn len(&self) -> usize {
+        self.members.first().map_or(0, Episode::len)
+    }
+}
+
 /// Replay of complete episodes.
 #[derive(Debug)]
 pub struct Replay {
@@ -96,9 +115,14 @@ pub struct Replay {
     /// Episodes of this length were cut by their time limit, not ended (`None`: every end is
     /// terminal).
     cut_at: Option<usize>,
+    /// Agents whose episodes are stored and sampled together.
+    group: usize,
     open: HashMap<(AgentId, ArenaId), Episode>,
-    episodes: VecDeque<Episode>,
-    transitions: usize,
+    /// Complete episodes waiting for the rest of their group, by (arena, episode).
+    waiting: HashMap<(ArenaId, u32), Vec<(AgentId, Episode)>>,
+    joints: VecDeque<Joint>,
+    /// Decision steps in `joints` (each `group` transitions).
+    steps: usize,
 }
 
 /// A batch of windows as flat row-major arrays, `[batch][time]...`.
@@ -128,32 +152,41 @@ impl Replay {
     /// An empty replay of at most `capacity` transitions; rewards are stored times `reward_scale`.
     /// An episode of `cut_at` steps was cut by its time limit: its last step is not `done`, so the
     /// loss gives no target to the steps whose return crosses it; any shorter episode ended, and
-    /// its last step is `done` (`cut_at` `None`: every last step is).
-    pub fn new(shape: Shape, capacity: usize, reward_scale: f64, cut_at: Option<usize>) -> Self {
+    /// its last step is `done` (`cut_at` `None`: every last step is). `group` agents' episodes of
+    /// an arena's episode are stored and sampled together (1: each agent's alone).
+    pub fn new(
+        shape: Shape,
+        capacity: usize,
+        reward_scale: f64,
+        cut_at: Option<usize>,
+        group: usize,
+    ) -> Self {
         Self {
             shape,
             capacity,
             reward_scale: reward_scale as f32,
             cut_at,
+            group: group.max(1),
             open: HashMap::new(),
-            episodes: VecDeque::new(),
-            transitions: 0,
+            waiting: HashMap::new(),
+            joints: VecDeque::new(),
+            steps: 0,
         }
     }
 
     /// Transitions in complete episodes (what can be sampled).
     pub fn len(&self) -> usize {
-        self.transitions
+        self.steps * self.group
     }
 
     /// Nothing to sample yet.
     pub fn is_empty(&self) -> bool {
-        self.transitions == 0
+        self.steps == 0
     }
 
-    /// Complete episodes held.
+    /// Complete episodes held (each agent's counts once).
     pub fn episodes(&self) -> usize {
-        self.episodes.len()
+        self.joints.len() * self.group
     }
 
     /// Adds agent `agent`'s transition.
@@ -197,20 +230,56 @@ impl Replay {
         if t.last
             && let Some(done) = self.open.remove(&key)
         {
-            self.transitions += done.len();
-            self.episodes.push_back(done);
-            while self.transitions > self.capacity {
-                match self.episodes.pop_front() {
-                    Some(old) => self.transitions -= old.len(),
-                    None => break,
-                }
-            }
+            self.complete(agent, t.arena, done);
         }
         Ok(())
     }
 
-    /// `batch` windows of `burn_in + train_steps + n_step` steps, the first trained step of
-    /// each drawn uniformly over every stored transition. `None` while the replay is empty.
+    /// Stores a complete episode, or keeps it until the rest of its group is complete.
+    fn complete(&mut self, agent: AgentId, arena: ArenaId, episode: Episode) {
+        let number = episode.number;
+        let joint = if self.group == 1 {
+            Joint {
+                members: vec![episode],
+            }
+        } else {
+            // A group member that never completes (its transitions were lost) would hold the
+            // others forever: an arena's episodes end in order, so two episodes on, give up.
+            self.waiting
+                .retain(|&(a, n), _| a != arena || n.saturating_add(2) > number);
+            let members = self.waiting.entry((arena, number)).or_default();
+            members.push((agent, episode));
+            if members.len() < self.group {
+                return;
+            }
+            let Some(mut members) = self.waiting.remove(&(arena, number)) else {
+                return;
+            };
+            members.sort_by_key(|&(agent, _)| agent);
+            let len = members[0].1.len();
+            if members.iter().any(|(_, e)| e.len() != len) {
+                // Agents of one arena decide every step together; lengths that differ mean a
+                // confused sender, and windows over different steps cannot be mixed.
+                return;
+            }
+            Joint {
+                members: members.into_iter().map(|(_, e)| e).collect(),
+            }
+        };
+        self.steps += joint.len();
+        self.joints.push_back(joint);
+        while self.len() > self.capacity {
+            match self.joints.pop_front() {
+                Some(old) => self.steps -= old.len(),
+                None => break,
+            }
+        }
+    }
+
+    /// `batch` samples of `burn_in + train_steps + n_step` steps, the first trained step of each
+    /// drawn uniformly over every stored decision step; each sample is `group` windows (one per
+    /// agent, ascending id, the same steps), so the result has `batch × group` windows. `None`
+    /// while the replay is empty.
     pub fn sample(
         &self,
         rng: &mut impl Rng,
@@ -219,63 +288,72 @@ impl Replay {
         train_steps: usize,
         n_step: usize,
     ) -> Option<Window> {
-        if self.transitions == 0 {
+        if self.steps == 0 {
             return None;
         }
         let time = burn_in + train_steps + n_step;
         let shape = self.shape;
+        let windows = batch * self.group;
         let mut w = Window {
-            batch,
+            batch: windows,
             time,
             ..Window::default()
         };
-        w.nodes.reserve(batch * time * shape.nodes());
-        w.edges.reserve(batch * time * shape.edges());
+        w.nodes.reserve(windows * time * shape.nodes());
+        w.edges.reserve(windows * time * shape.edges());
         for _ in 0..batch {
-            let mut index = rng.random_range(0..self.transitions);
-            let episode = self.episodes.iter().find(|e| {
-                if index < e.len() {
+            let mut index = rng.random_range(0..self.steps);
+            let joint = self.joints.iter().find(|j| {
+                if index < j.len() {
                     true
                 } else {
-                    index -= e.len();
+                    index -= j.len();
                     false
                 }
             })?;
-            let terminal = self.cut_at != Some(episode.len());
-            // Episode step at window position 0; negative positions are padding.
-            let start = if index < burn_in {
-                -(burn_in as isize)
-            } else {
-                (index - burn_in) as isize
-            };
-            for p in 0..time {
-                match usize::try_from(start + p as isize) {
-                    Ok(step) if step < episode.len() => {
-                        let (n, e, k) = (shape.nodes(), shape.edges(), shape.max_nodes);
-                        w.nodes
-                            .extend_from_slice(&episode.nodes[step * n..(step + 1) * n]);
-                        w.edges
-                            .extend_from_slice(&episode.edges[step * e..(step + 1) * e]);
-                        w.mask
-                            .extend_from_slice(&episode.mask[step * k..(step + 1) * k]);
-                        w.actions.push(episode.actions[step]);
-                        w.rewards.push(episode.rewards[step]);
-                        w.done.push(terminal && step + 1 == episode.len());
-                        w.valid.push(true);
-                    }
-                    _ => {
-                        w.nodes.extend(std::iter::repeat_n(0.0, shape.nodes()));
-                        w.edges.extend(std::iter::repeat_n(0.0, shape.edges()));
-                        w.mask.extend(std::iter::repeat_n(false, shape.max_nodes));
-                        w.actions.push(0);
-                        w.rewards.push(0.0);
-                        w.done.push(false);
-                        w.valid.push(false);
-                    }
-                }
+            for episode in &joint.members {
+                self.window(&mut w, episode, index, burn_in, time);
             }
         }
         Some(w)
+    }
+
+    /// Appends to `w` the window of `episode` whose first trained step is `index`.
+    fn window(&self, w: &mut Window, episode: &Episode, index: usize, burn_in: usize, time: usize) {
+        let shape = self.shape;
+        let terminal = self.cut_at != Some(episode.len());
+        // Episode step at window position 0; negative positions are padding.
+        let start = if index < burn_in {
+            -(burn_in as isize)
+        } else {
+            (index - burn_in) as isize
+        };
+        for p in 0..time {
+            match usize::try_from(start + p as isize) {
+                Ok(step) if step < episode.len() => {
+                    let (n, e, k) = (shape.nodes(), shape.edges(), shape.max_nodes);
+                    w.nodes
+                        .extend_from_slice(&episode.nodes[step * n..(step + 1) * n]);
+                    w.edges
+                        .extend_from_slice(&episode.edges[step * e..(step + 1) * e]);
+                    w.mask
+                        .extend_from_slice(&episode.mask[step * k..(step + 1) * k]);
+                    w.actions.push(episode.actions[step]);
+                    w.rewards.push(episode.rewards[step]);
+                    w.done.push(terminal && step + 1 == episode.len());
+                    w.valid.push(true);
+                }
+                _ => {
+                    w.nodes.extend(std::iter::repeat_n(0.0, shape.nodes()));
+                    w.edges.extend(std::iter::repeat_n(0.0, shape.edges()));
+                    w.mask.extend(std::iter::repeat_n(false, shape.max_nodes));
+                    w.actions.push(0);
+                    w.rewards.push(0.0);
+                    w.done.push(false);
+                    w.valid.push(false);
+                }
+            }
+        }
     }
 }
 
@@ -318,7 +396,7 @@ mod tests {
 
     #[test]
     fn only_complete_episodes_are_sampled_and_the_oldest_go_first() {
-        let mut r = Replay::new(SHAPE, 25, 1.0, None);
+        let mut r = Replay::new(SHAPE, 25, 1.0, None, 1);
         r.push(0, &t(0, 0, 0, false)).unwrap();
         assert!(r.is_empty(), "an open episode is not sampled");
         episode(&mut r, 1, 0, 0, 10);
@@ -330,7 +408,7 @@ mod tests {
 
     #[test]
     fn a_gap_discards_the_partial_episode() {
-        let mut r = Replay::new(SHAPE, 100, 1.0, None);
+        let mut r = Replay::new(SHAPE, 100, 1.0, None, 1);
         r.push(0, &t(0, 0, 0, false)).unwrap();
         assert!(matches!(
             r.push(0, &t(0, 0, 2, false)),
@@ -348,7 +426,7 @@ mod tests {
 
     #[test]
     fn an_episode_cut_by_its_time_limit_has_no_done() {
-        let mut r = Replay::new(SHAPE, 1000, 1.0, Some(12));
+        let mut r = Replay::new(SHAPE, 1000, 1.0, Some(12), 1);
         episode(&mut r, 0, 0, 0, 12);
         episode(&mut r, 1, 0, 1, 5);
         let mut rng = ChaCha8Rng::seed_from_u64(2);
@@ -373,8 +451,52 @@ mod tests {
     }
 
     #[test]
+    fn a_group_is_stored_when_all_its_agents_are_done_and_sampled_together() {
+        let mut r = Replay::new(SHAPE, 1000, 1.0, None, 3);
+        // Arena 1, episode 4: agents finish in any order; an arena's other episode waits apart.
+        episode(&mut r, 2, 1, 4, 6);
+        episode(&mut r, 0, 1, 4, 6);
+        episode(&mut r, 0, 2, 4, 6);
+        assert!(r.is_empty(), "two of three agents done");
+        episode(&mut r, 1, 1, 4, 6);
+        assert_eq!((r.len(), r.episodes()), (18, 3));
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..50 {
+            let w = r.sample(&mut rng, 2, 1, 2, 1).unwrap();
+            assert_eq!((w.batch, w.time), (6, 4));
+            for sample in 0..2 {
+                let steps = |window: usize| -> Vec<Option<f32>> {
+                    (0..w.time)
+                        .map(|p| {
+                            let at = window * w.time + p;
+                            w.valid[at].then_some(w.nodes[at * 2])
+                        })
+                        .collect()
+                };
+                let first = steps(sample * 3);
+                for agent in 1..3 {
+                    assert_eq!(
+                        steps(sample * 3 + agent),
+                        first,
+                        "same steps for every agent"
+                    );
+                }
+            }
+        }
+        // An agent whose episode never completes does not hold its arena's later episodes.
+        episode(&mut r, 0, 1, 5, 6);
+        for number in 6..9 {
+            for agent in 0..3 {
+                episode(&mut r, agent, 1, number, 6);
+            }
+        }
+        assert_eq!(r.episodes(), 12, "episodes 4, 6, 7, 8");
+        assert!(r.waiting.len() <= 2, "{:?}", r.waiting.keys());
+    }
+
+    #[test]
     fn windows_burn_in_train_and_pad() {
-        let mut r = Replay::new(SHAPE, 1000, 0.5, None);
+        let mut r = Replay::new(SHAPE, 1000, 0.5, None, 1);
         episode(&mut r, 0, 3, 7, 12);
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let (burn_in, train, n) = (3, 4, 2);

@@ -94,6 +94,8 @@ fn train_step_of(c: &mut Criterion, b: usize, burn_in: usize, train: usize, n: u
         gamma: 0.99,
         n_step: n,
         huber_delta: 1.0,
+        group: 1,
+        negative_td_weight: 1.0,
     };
     let mut trainer = Trainer::new(config, 3, 1e-4);
     c.bench_function(

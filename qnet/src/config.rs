@@ -118,6 +118,7 @@ mod tests {
             agents: 3,
             observation: ObservationConfig {
                 filter_feature: FilterFeature::Edge,
+                ..ObservationConfig::default()
             },
             ..TaskConfig::default()
         };

@@ -74,6 +74,14 @@ pub struct DqnParams {
     pub n_step: usize,
     /// Where the Huber loss turns from quadratic to linear.
     pub huber_delta: f64,
+    /// Consecutive windows that are one sample of `group` agents over the same steps, whose
+    /// values are mixed: the loss fits the mean of their Q-values to the mean of their targets
+    /// (value decomposition, VDN, scaled by `1/group` to keep the loss's scale). 1: every window
+    /// alone (independent Q-learning).
+    pub group: usize,
+    /// Weight of the loss where the target is below the Q-value, in `(0, 1]` (1: the plain
+    /// loss; less: hysteretic learners, which lower values more slowly than they raise them).
+    pub negative_td_weight: f64,
 }
 
 impl Default for DqnParams {
@@ -83,6 +91,8 @@ impl Default for DqnParams {
             gamma: 0.99,
             n_step: 4,
             huber_delta: 1.0,
+            group: 1,
+            negative_td_weight: 1.0,
         }
     }
 }
@@ -101,8 +111,17 @@ impl Default for DqnParams {
 /// on the time left, which the observation does not show (Pardo et al., "Time Limits in
 /// Reinforcement Learning", 2018).
 ///
-/// Requires `T == burn_in + train_steps + n_step`. Returns the mean Huber loss over the covered
-/// steps (a scalar with gradients into `online`; 0 if none is valid) and their mean |TD error|.
+/// A step whose target is below its value is weighted by `negative_td_weight` (hysteretic
+/// learners; the mean is still over the covered steps).
+///
+/// With `group` > 1 the `group` windows of a sample cover the same steps of one arena (so the
+/// same steps are covered), and the loss is taken between the means over the group of `Q` and of
+/// `G`: since `G` is linear in the rewards and the bootstrap, that is VDN's target for
+/// `Q_tot = Σ Q_i` on the summed rewards, divided by `group`.
+///
+/// Requires `T == burn_in + train_steps + n_step` and a batch that is a multiple of `group`.
+/// Returns the mean Huber loss over the covered steps (a scalar with gradients into `online`; 0
+/// if none is valid) and their mean |TD error|.
 pub fn double_dqn_loss(
     online: &QNet,
     target: &QNet,
@@ -179,9 +198,32 @@ pub fn double_dqn_loss(
         .gather(2, &actions, false)
         .squeeze_dim(-1);
     let covered = steps(&valid, 0) * (ended + bootstraps);
+    let (q_taken, target_value, covered) = if params.group > 1 {
+        let grouped = [
+            dim(graphs.batch / params.group),
+            dim(params.group),
+            dim(train),
+        ];
+        let mean = |t: &Tensor| t.view(grouped).mean_dim(1, false, Kind::Float);
+        (
+            mean(&q_taken),
+            mean(&target_value),
+            covered.view(grouped).select(1, 0),
+        )
+    } else {
+        (q_taken, target_value, covered)
+    };
     let count = covered.sum(Kind::Float).clamp_min(1.0);
     let huber = q_taken.huber_loss(&target_value, Reduction::None, params.huber_delta);
-    let loss = (huber * &covered).sum(Kind::Float) / &count;
+    let weight = if params.negative_td_weight < 1.0 {
+        let below = target_value
+            .lt_tensor(&q_taken.detach())
+            .to_kind(Kind::Float);
+        &covered * (1.0 - below * (1.0 - params.negative_td_weight))
+    } else {
+        covered.shallow_clone()
+    };
+    let loss = (huber * weight).sum(Kind::Float) / &count;
     let td_abs = ((q_taken.detach() - target_value).abs() * &covered).sum(Kind::Float) / count;
     Ok((loss, f64::try_from(td_abs)?))
 }
@@ -204,6 +246,12 @@ fn check(
             params.gamma
         )));
     }
+    if !(params.negative_td_weight > 0.0 && params.negative_td_weight <= 1.0) {
+        return Err(QNetError::Invalid(format!(
+            "negative_td_weight {} is not in (0, 1]",
+            params.negative_td_weight
+        )));
+    }
     if !(params.huber_delta > 0.0 && params.huber_delta.is_finite()) {
         return Err(QNetError::Invalid(format!(
             "huber_delta {} is not positive",
@@ -211,6 +259,12 @@ fn check(
         )));
     }
     let (n, burn_in, train) = (params.n_step, batch.burn_in, batch.train_steps);
+    if params.group == 0 || !batch.graphs.batch.is_multiple_of(params.group) {
+        return Err(QNetError::Invalid(format!(
+            "a batch of {} windows is not in groups of {}",
+            batch.graphs.batch, params.group
+        )));
+    }
     if n == 0 || train == 0 {
         return Err(QNetError::Invalid(format!(
             "n_step ({n}) and train_steps ({train}) must be positive"

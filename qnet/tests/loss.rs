@@ -86,12 +86,33 @@ fn naive(
     train: usize,
     p: &DqnParams,
 ) -> (f64, f64) {
+    let terms = naive_terms(online, target, w, graphs, burn_in, train, p);
+    let (mut loss, mut td) = (0.0, 0.0);
+    for &(_, _, taken, g) in &terms {
+        let weight = if g < taken { p.negative_td_weight } else { 1.0 };
+        loss += weight * huber(taken - g, p.huber_delta);
+        td += (taken - g).abs();
+    }
+    let count = terms.len() as f64;
+    (loss / count, td / count)
+}
+
+/// Every covered step's `(sequence, step, Q(s, a), G)`, by hand.
+fn naive_terms(
+    online: &QNet,
+    target: &QNet,
+    w: &Windows,
+    graphs: &[LocalGraph],
+    burn_in: usize,
+    train: usize,
+    p: &DqnParams,
+) -> Vec<(usize, usize, f64, f64)> {
     let config = config();
     let batch = batch_of(&config, w.b, w.t, graphs);
     let q_on = values(&online.forward(&batch, None).0);
     let q_tg = values(&target.forward(&batch, None).0);
     let q = |all: &[f32], b: usize, s: usize| all[(b * w.t + s) * ACTIONS..][..ACTIONS].to_vec();
-    let (mut loss, mut td, mut count) = (0.0, 0.0, 0);
+    let mut terms = Vec::new();
     for b in 0..w.b {
         for t in burn_in..burn_in + train {
             let at = |s: usize| b * w.t + s;
@@ -125,15 +146,24 @@ fn naive(
                 g += p.gamma.powi(p.n_step as i32) * f64::from(q(&q_tg, b, next)[best]);
             }
             let taken = f64::from(q(&q_on, b, t)[w.actions[at(t)] as usize]);
-            loss += huber(taken - g, p.huber_delta);
-            td += (taken - g).abs();
-            count += 1;
+            terms.push((b, t, taken, g));
         }
     }
-    (loss / f64::from(count), td / f64::from(count))
+    terms
 }
 
 fn check(n_step: usize, burn_in: usize, train: usize, huber_delta: f64, seed: u64) {
+    check_weighted(n_step, burn_in, train, huber_delta, 1.0, seed);
+}
+
+fn check_weighted(
+    n_step: usize,
+    burn_in: usize,
+    train: usize,
+    huber_delta: f64,
+    negative_td_weight: f64,
+    seed: u64,
+) {
     let t = burn_in + train + n_step;
     let layout = layout();
     let mut r = rng(seed);
@@ -145,6 +175,8 @@ fn check(n_step: usize, burn_in: usize, train: usize, huber_delta: f64, seed: u6
         gamma: 0.9,
         n_step,
         huber_delta,
+        group: 1,
+        negative_td_weight,
     };
     let batch = sequence_batch(&w, &graphs, burn_in, train);
     let (loss, td) = double_dqn_loss(&online, &target, &batch, &p).unwrap();
@@ -176,6 +208,79 @@ fn four_steps_match_the_naive_loss() {
 }
 
 #[test]
+fn hysteretic_learners_weight_the_steps_whose_target_is_below_their_value() {
+    tch::set_num_threads(1);
+    check_weighted(4, 2, 6, 1.0, 0.2, 5);
+    check_weighted(1, 0, 8, 0.05, 0.5, 6);
+}
+
+#[test]
+fn a_group_fits_the_mean_of_its_values_to_the_mean_of_its_targets() {
+    tch::set_num_threads(1);
+    let (burn_in, train, n) = (2, 6, 3);
+    let t = burn_in + train + n;
+    let layout = layout();
+    let mut r = rng(7);
+    let graphs: Vec<LocalGraph> = (0..4 * t).map(|_| random_graph(&mut r, &layout)).collect();
+    // Two samples of two agents: each pair shares its episode structure (the first runs
+    // throughout, the second ends mid-window), not its observations, actions or rewards.
+    let mut w = windows(t, 7);
+    for s in 0..t {
+        w.done[s] = false;
+        w.valid[s] = true;
+        w.done[t + s] = false;
+        w.valid[t + s] = true;
+        w.done[2 * t + s] = s == 5;
+        w.valid[2 * t + s] = s <= 5;
+        w.done[3 * t + s] = s == 5;
+        w.valid[3 * t + s] = s <= 5;
+    }
+    let online = QNet::new(config(), 8);
+    let target = QNet::new(config(), 9);
+    let p = DqnParams {
+        gamma: 0.9,
+        n_step: n,
+        huber_delta: 0.3,
+        group: 2,
+        negative_td_weight: 1.0,
+    };
+    let batch = sequence_batch(&w, &graphs, burn_in, train);
+    let (loss, td) = double_dqn_loss(&online, &target, &batch, &p).unwrap();
+    let loss = f64::try_from(&loss).unwrap();
+    let terms = naive_terms(&online, &target, &w, &graphs, burn_in, train, &p);
+    let mut mixed = std::collections::BTreeMap::<(usize, usize), (f64, f64, u32)>::new();
+    for (b, step, taken, g) in terms {
+        let m = mixed.entry((b / 2, step)).or_default();
+        *m = (m.0 + taken / 2.0, m.1 + g / 2.0, m.2 + 1);
+    }
+    assert!(
+        mixed.values().all(|m| m.2 == 2),
+        "both agents cover each step"
+    );
+    let count = mixed.len() as f64;
+    let want_loss = mixed
+        .values()
+        .map(|m| huber(m.0 - m.1, p.huber_delta))
+        .sum::<f64>()
+        / count;
+    let want_td = mixed.values().map(|m| (m.0 - m.1).abs()).sum::<f64>() / count;
+    assert!(
+        (loss - want_loss).abs() < 1e-5 * want_loss.max(1.0),
+        "{loss} vs {want_loss}"
+    );
+    assert!(
+        (td - want_td).abs() < 1e-5 * want_td.max(1.0),
+        "{td} vs {want_td}"
+    );
+    // It is not the independent loss.
+    let alone = double_dqn_loss(&online, &target, &batch, &DqnParams { group: 1, ..p }).unwrap();
+    assert!((f64::try_from(&alone.0).unwrap() - loss).abs() > 1e-4);
+    // A batch that is not whole groups is refused.
+    let p3 = DqnParams { group: 3, ..p };
+    assert!(double_dqn_loss(&online, &target, &batch, &p3).is_err());
+}
+
+#[test]
 fn only_the_online_net_gets_gradients() {
     tch::set_num_threads(1);
     let (burn_in, train, n) = (2, 3, 2);
@@ -191,6 +296,8 @@ fn only_the_online_net_gets_gradients() {
         gamma: 0.99,
         n_step: n,
         huber_delta: 1.0,
+        group: 1,
+        negative_td_weight: 1.0,
     };
     let (loss, _) = double_dqn_loss(&online, &target, &batch, &p).unwrap();
     loss.backward();
@@ -222,6 +329,8 @@ fn malformed_batches_are_errors() {
         gamma: 0.99,
         n_step,
         huber_delta: 1.0,
+        group: 1,
+        negative_td_weight: 1.0,
     };
     let batch = sequence_batch(&w, &graphs, burn_in, train);
     assert!(double_dqn_loss(&net, &net, &batch, &p(2)).is_ok());
@@ -307,6 +416,8 @@ fn a_padded_burn_in_starts_from_the_zero_state() {
         gamma: 0.9,
         n_step,
         huber_delta: 1.0,
+        group: 1,
+        negative_td_weight: 1.0,
     };
     let with_padding = double_dqn_loss(
         &online,

@@ -86,6 +86,8 @@ fn trainer_learns_the_rewarded_action() {
         gamma: 0.5,
         n_step: 1,
         huber_delta: 1.0,
+        group: 1,
+        negative_td_weight: 1.0,
     };
     let mut r = rng(1);
     let mut losses = Vec::new();
@@ -129,6 +131,8 @@ fn a_trainer_resumes_from_existing_networks() {
         gamma: 0.9,
         n_step: 1,
         huber_delta: 1.0,
+        group: 1,
+        negative_td_weight: 1.0,
     };
     let mut first = Trainer::new(config.clone(), 3, 1e-3);
     first.train_step(&batch, &params).unwrap();

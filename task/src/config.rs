@@ -89,12 +89,40 @@ pub enum FilterFeature {
     Node,
 }
 
+/// How an agent's id is written into its node (DESIGN §3 lists the id, not its encoding).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum IdEncoding {
+    /// One number, `(k + 1)/N`.
+    #[default]
+    Scalar,
+    /// The number and, appended after every other node feature, a one-hot block of `N`: a
+    /// shared network can then give each id its own pathway instead of decoding a number.
+    OneHot,
+}
+
+/// In which frame the nodes carry the targets' positions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TargetFrame {
+    /// Arena coordinates, the same in every node.
+    #[default]
+    Absolute,
+    /// Relative to the node's own position, `T − p_k`: what a bridging move depends on, with no
+    /// subtraction left for the network to learn.
+    Relative,
+}
+
 /// Observation options.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ObservationConfig {
     /// Where the filter activations appear.
     pub filter_feature: FilterFeature,
+    /// How ids are encoded.
+    pub id: IdEncoding,
+    /// The frame of the targets' positions.
+    pub targets: TargetFrame,
 }
 
 impl Default for TaskConfig {

@@ -330,4 +330,32 @@ mod shipped {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/default.toml");
         assert_eq!(Experiment::load(&path).unwrap(), Experiment::default());
     }
+
+    /// Every shipped experiment file loads (unknown fields and out-of-range values are refused).
+    #[test]
+    fn every_shipped_experiment_loads() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+        let mut names = Vec::new();
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                let experiment =
+                    Experiment::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                names.push(experiment.name);
+            }
+        }
+        names.sort();
+        assert_eq!(
+            names,
+            [
+                "approach-a",
+                "approach-a-node",
+                "approach-a-vdn",
+                "approach-b",
+                "approach-c",
+                "baseline",
+                "default"
+            ]
+        );
+    }
 }

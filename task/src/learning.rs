@@ -52,6 +52,15 @@ pub struct LearningConfig {
     /// What the learner makes of an episode that reaches `task.episode_steps` (see
     /// [`TimeLimit`]).
     pub time_limit: TimeLimit,
+    /// Whether the agents' values are learned each alone or mixed (see [`Mixing`]).
+    pub mixing: Mixing,
+    /// Weight of the loss on a step whose target is below its Q-value (a negative TD error),
+    /// in `(0, 1]`. 1 is the plain loss (DESIGN §7). Less makes the learners *hysteretic*
+    /// (Matignon et al. 2007; Omidshafiei et al. 2017's Dec-HDRQN): an agent lowers a value
+    /// more slowly than it raises it, so a move that bridges when the teammates play along is
+    /// not unlearned each time an exploring teammate did not, the independent learners' trap
+    /// called relative overgeneralisation.
+    pub negative_td_weight: f64,
     /// Gradient steps between weight pushes to the agents.
     pub weights_every: u64,
     /// Gradient steps between checkpoints.
@@ -88,6 +97,8 @@ impl Default for LearningConfig {
             epsilon_decay_fraction: 0.6,
             explore_slot_fraction: 0.0,
             time_limit: TimeLimit::Terminal,
+            mixing: Mixing::Independent,
+            negative_td_weight: 1.0,
             weights_every: 50,
             checkpoint_every: 1_000,
             reward_scale: 0.01,
@@ -113,6 +124,22 @@ pub enum TimeLimit {
     /// reaches past the cut has no target and gets no loss. An episode that ends earlier (by a
     /// trigger, under `truncate_on_trigger`) still ends in a terminal state.
     Cut,
+}
+
+/// How the agents' Q-values enter the loss. Either way every agent acts on its own `Q_i` from its
+/// own observation: only the training target differs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mixing {
+    /// Independent Q-learning (DESIGN §7): each agent's transition is its own sample, and `Q_i`
+    /// is fitted to the team reward, whatever its teammates did.
+    #[default]
+    Independent,
+    /// Value decomposition (VDN; Sunehag et al., 2018), not DESIGN §7's method: the agents of an
+    /// arena are sampled together and `Σ_i Q_i` is fitted to the sum of their rewards, so each
+    /// `Q_i` learns its own share of the team's value rather than the teammates' noise. Each
+    /// sample is `N` windows, so a `batch_size` of `b` trains `b × N` windows.
+    Vdn,
 }
 
 /// A learning parameter out of range: `(field, value, bound)`.
@@ -211,6 +238,12 @@ impl LearningConfig {
             "learning.env_steps_per_gradient_step",
             self.env_steps_per_gradient_step.to_string(),
             "> 0",
+        )?;
+        check(
+            self.negative_td_weight > 0.0 && self.negative_td_weight <= 1.0,
+            "learning.negative_td_weight",
+            self.negative_td_weight.to_string(),
+            "in (0, 1]",
         )?;
         check(
             self.target_update >= 1,

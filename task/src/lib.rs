@@ -32,9 +32,10 @@ pub use action::{ACTIONS, Action, InvalidAction};
 pub use arena::{Arena, DecisionStepEnd, TaskError};
 pub use audit::{AuditStep, AuditTotals, Auditor};
 pub use config::{
-    BandKept, ConfigError, FilterConfig, FilterFeature, ObservationConfig, TaskConfig,
+    BandKept, ConfigError, FilterConfig, FilterFeature, IdEncoding, ObservationConfig, TargetFrame,
+    TaskConfig,
 };
-pub use learning::{LearningConfig, TimeLimit};
+pub use learning::{LearningConfig, Mixing, TimeLimit};
 pub use local::{LocalRunner, StepReport};
 pub use metrics::{EpisodeMetrics, EpisodeTally, MeanStd, Summary};
 pub use observation::{

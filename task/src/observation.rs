@@ -11,18 +11,21 @@
 //! ascending id; then T1 if it is within radio range of `i`, then T2 if it is; then padding (all
 //! zeros, mask `false`). All positions are normalized arena units; all values `f32`.
 //!
-//! Node features ([`node`] holds the offsets), `node_features = 11`, or 12 with
-//! [`FilterFeature::Node`]:
+//! Node features ([`node`] holds the offsets), `node_features = 11`, plus 1 with
+//! [`FilterFeature::Node`], plus `N` with [`IdEncoding::OneHot`]:
 //!
 //! | offset | dims | feature |
 //! |---|---|---|
 //! | 0 | 1 | id: `(k + 1)/N` for agent `k`, 0 for a target |
 //! | 1 | 2 | position `(x, y)` |
 //! | 3 | 2 | last action `(a_x, a_y)` ∈ {−1, 0, 1}² (0 for a target) |
-//! | 5 | 2 | T1's position, as agent `i` senses it (same in every node) |
+//! | 5 | 2 | T1's position, as agent `i` senses it: the same in every node, or with [`TargetFrame::Relative`] `T1 − p_k` for node `k` |
 //! | 7 | 2 | T2's position, likewise |
 //! | 9 | 2 | entity type one-hot `(agent, target)` |
 //! | 11 | 1 | *Node only:* `S_k`, 1 if agent `k` was blocked by the filter in the last decision step (0 for a target) |
+//! | 11 or 12 | N | *One-hot id only:* 1 at `k` for agent `k` (all 0 for a target) |
+//!
+//! The optional blocks come last so that every other offset is the same in every configuration.
 //!
 //! Edge features ([`edge`] holds the offsets): one edge per node slot, from `i` to that node (edge 0
 //! is `i`'s self-loop), `edge_features = 3`, or 4 with [`FilterFeature::Edge`]:
@@ -39,7 +42,9 @@
 use nalgebra::Vector2;
 
 use crate::action::Action;
-use crate::config::{FilterFeature, ObservationConfig, TARGETS, TaskConfig};
+use crate::config::{
+    FilterFeature, IdEncoding, ObservationConfig, TARGETS, TargetFrame, TaskConfig,
+};
 use crate::radio::{MAX_ENTITIES, in_range};
 
 /// Node feature offsets.
@@ -76,8 +81,18 @@ pub mod edge {
     pub const BASE: usize = 3;
 }
 
-/// Node feature dimension for an observation configuration.
-pub fn node_features(config: &ObservationConfig) -> usize {
+/// Node feature dimension for an observation configuration of a task with `agents` agents.
+pub fn node_features(config: &ObservationConfig, agents: usize) -> usize {
+    one_hot_id_offset(config)
+        + if config.id == IdEncoding::OneHot {
+            agents
+        } else {
+            0
+        }
+}
+
+/// Where the one-hot id block starts (with [`IdEncoding::OneHot`]).
+fn one_hot_id_offset(config: &ObservationConfig) -> usize {
     node::BASE + usize::from(config.filter_feature == FilterFeature::Node)
 }
 
@@ -144,6 +159,9 @@ pub struct ObservationLayout {
     agents: usize,
     radio_range: f64,
     filter_feature: FilterFeature,
+    target_frame: TargetFrame,
+    /// Offset of the one-hot id block, if ids are one-hot.
+    one_hot_id: Option<usize>,
     node_features: usize,
     edge_features: usize,
 }
@@ -166,7 +184,10 @@ impl ObservationLayout {
             agents: config.agents,
             radio_range: config.radio_range,
             filter_feature: config.observation.filter_feature,
-            node_features: node_features(&config.observation),
+            target_frame: config.observation.targets,
+            one_hot_id: (config.observation.id == IdEncoding::OneHot)
+                .then(|| one_hot_id_offset(&config.observation)),
+            node_features: node_features(&config.observation, config.agents),
             edge_features: edge_features(&config.observation),
         }
     }
@@ -321,12 +342,19 @@ impl ObservationLayout {
                 node[node::LAST_ACTION] = f32::from(a_x);
                 node[node::LAST_ACTION + 1] = f32::from(a_y);
                 node[node::IS_AGENT] = 1.0;
+                if let Some(offset) = self.one_hot_id {
+                    node[offset + id] = 1.0;
+                }
             }
             Entity::Target { .. } => node[node::IS_TARGET] = 1.0,
         }
         write_pair(node, node::POSITION, position);
-        write_pair(node, node::T1, targets[0]);
-        write_pair(node, node::T2, targets[1]);
+        let frame = match self.target_frame {
+            TargetFrame::Absolute => Vector2::zeros(),
+            TargetFrame::Relative => position,
+        };
+        write_pair(node, node::T1, targets[0] - frame);
+        write_pair(node, node::T2, targets[1] - frame);
         if self.filter_feature == FilterFeature::Node {
             node[node::FILTER] = f32::from(u8::from(filter_node));
         }
@@ -411,6 +439,7 @@ mod tests {
             agents: 4,
             observation: ObservationConfig {
                 filter_feature: feature,
+                ..ObservationConfig::default()
             },
             ..TaskConfig::default()
         }
@@ -511,6 +540,51 @@ mod tests {
         }
         for k in 4..6 {
             assert!(g.node(k).iter().chain(g.edge(k)).all(|&v| approx(v, 0.0)));
+        }
+    }
+
+    #[test]
+    fn one_hot_ids_and_relative_targets_leave_every_other_feature_alone() {
+        let n = neighbours();
+        for filter_feature in [FilterFeature::Edge, FilterFeature::Node] {
+            let plain = ObservationLayout::new(&config(filter_feature))
+                .build(&input(&n))
+                .unwrap();
+            let mut task = config(filter_feature);
+            task.observation.id = IdEncoding::OneHot;
+            task.observation.targets = TargetFrame::Relative;
+            let layout = ObservationLayout::new(&task);
+            assert_eq!(layout.node_features(), plain.node_features() + 4);
+            let g = layout.build(&input(&n)).unwrap();
+            assert_eq!((g.mask(), g.edges()), (plain.mask(), plain.edges()));
+            let base = plain.node_features();
+            // Self (1), agent 0, agent 3, T1, padding, padding.
+            let hot = [Some(1), Some(0), Some(3), None, None, None];
+            for (k, hot) in hot.into_iter().enumerate() {
+                let (f, p) = (g.node(k), plain.node(k));
+                let block: Vec<f32> = (0..4).map(|j| f32::from(hot == Some(j))).collect();
+                assert_eq!(&f[base..], block.as_slice(), "node {k}");
+                for j in (0..base).filter(|j| !(node::T1..node::T2 + 2).contains(j)) {
+                    assert_eq!(f[j].to_bits(), p[j].to_bits(), "node {k} feature {j}");
+                }
+                if !g.mask()[k] {
+                    assert!(f.iter().all(|&v| v == 0.0));
+                    continue;
+                }
+                let at = Vector2::new(
+                    f64::from(p[node::POSITION]),
+                    f64::from(p[node::POSITION + 1]),
+                );
+                for (t, target) in [(node::T1, 0.5, 0.65), (node::T2, 0.9, 0.9)]
+                    .map(|(o, x, y)| (o, Vector2::new(x, y)))
+                {
+                    let relative = target - at;
+                    assert!(
+                        approx(f[t], relative.x) && approx(f[t + 1], relative.y),
+                        "node {k}"
+                    );
+                }
+            }
         }
     }
 

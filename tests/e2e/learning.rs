@@ -19,12 +19,17 @@ use swarmbridge_e2e::{Scratch, bin_dir};
 /// short run rises as the values grow toward their scale, whether or not the learner learns; a
 /// falling loss then says nothing (and the assertion was flaky on a faster machine).
 fn experiment(env_steps: u64, checkpoint_every: u64) -> String {
+    experiment_with(env_steps, checkpoint_every, "")
+}
+
+/// [`experiment`] with more `[learning]` lines.
+fn experiment_with(env_steps: u64, checkpoint_every: u64, learning: &str) -> String {
     format!(
         "name = \"e2e-learning\"\npolicy = \"learned\"\n[run]\narenas = 4\nseed = 3\n\
          [learning]\nenv_steps = {env_steps}\nlearning_starts = 400\nbatch_size = 8\nburn_in = 4\n\
          train_steps = 8\nn_step = 2\ngamma = 0.5\nenv_steps_per_gradient_step = 2.0\n\
          target_update = 25\nweights_every = 10\ncheckpoint_every = {checkpoint_every}\n\
-         replay_capacity = 20000\nepsilon_start = 1.0\nepsilon_end = 1.0\n"
+         replay_capacity = 20000\nepsilon_start = 1.0\nepsilon_end = 1.0\n{learning}"
     )
 }
 
@@ -66,8 +71,23 @@ fn state(run: &Path) -> serde_json::Value {
 
 #[test]
 fn a_short_training_learns_pushes_weights_and_its_checkpoint_evaluates() {
-    let scratch = Scratch::new("learning");
-    let file = scratch.experiment("e", &experiment(6_000, 200));
+    short_training_learns("learning", "");
+}
+
+/// The same with the agents' values decomposed (the replay groups an arena's three episodes,
+/// the loss mixes them) and hysteretic: the learner gets its joint samples through the real
+/// processes, and learns from them.
+#[test]
+fn a_short_value_decomposed_hysteretic_training_learns_too() {
+    short_training_learns(
+        "learning-vdn",
+        "mixing = \"vdn\"\nnegative_td_weight = 0.5\n",
+    );
+}
+
+fn short_training_learns(name: &str, learning: &str) {
+    let scratch = Scratch::new(name);
+    let file = scratch.experiment("e", &experiment_with(6_000, 200, learning));
     let run = scratch.0.join("run");
     let out = train(&file, &run, "8")
         .stdout(Stdio::piped())
@@ -79,6 +99,14 @@ fn a_short_training_learns_pushes_weights_and_its_checkpoint_evaluates() {
         "train failed: {}\n{}\nlearner log:\n{}",
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr),
+        log("learner.log")
+    );
+
+    // The learner trained as configured (one agent per sample, or all three mixed).
+    let group = if learning.contains("vdn") { 3 } else { 1 };
+    assert!(
+        log("learner.log").contains(&format!("agents_per_sample={group}")),
+        "{}",
         log("learner.log")
     );
 
