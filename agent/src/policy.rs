@@ -203,23 +203,26 @@ mod tests {
     use super::*;
     use swarmbridge_task::experiment::Experiment;
 
-    /// The checkpoint the main job evaluates loads into the network its experiment describes:
-    /// a change of the observation or the network that would break it fails here, not in a demo.
+    /// The shipped checkpoints (the one the main job evaluates, and VDN's) load into the
+    /// network their experiments describe: a change of the observation or the network that would
+    /// break them fails here, not in a demo.
     #[test]
-    fn the_shipped_checkpoint_fits_its_experiment() {
+    fn the_shipped_checkpoints_fit_their_experiments() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-        let experiment = Experiment::load(&root.join("experiments/approach-a.toml"))
-            .unwrap_or_else(|e| panic!("{e}"));
-        let layout = ObservationLayout::new(&experiment.task);
-        let policy = LearnedPolicy::from_checkpoint(
-            &layout,
-            2,
-            0,
-            0,
-            &root.join("checkpoints/approach-a"),
-            0.0,
-        );
-        assert!(policy.is_ok(), "{:?}", policy.err());
+        for name in ["approach-a", "approach-a-vdn"] {
+            let experiment = Experiment::load(&root.join(format!("experiments/{name}.toml")))
+                .unwrap_or_else(|e| panic!("{e}"));
+            let layout = ObservationLayout::new(&experiment.task);
+            let policy = LearnedPolicy::from_checkpoint(
+                &layout,
+                2,
+                0,
+                0,
+                &root.join("checkpoints").join(name),
+                0.0,
+            );
+            assert!(policy.is_ok(), "{name}: {:?}", policy.err());
+        }
     }
 
     /// Exploring with the slot heuristic takes its action in the given share of the exploring
