@@ -114,9 +114,9 @@ impl Default for DqnParams {
 /// A step whose target is below its value is weighted by `negative_td_weight` (hysteretic
 /// learners; the mean is still over the covered steps).
 ///
-/// With `group` > 1 the `group` windows of a sample cover the same steps of one arena (so the
-/// same steps are covered), and the loss is taken between the means over the group of `Q` and of
-/// `G`: since `G` is linear in the rewards and the bootstrap, that is VDN's target for
+/// With `group` > 1 the `group` windows of a sample are the agents of one arena over the same
+/// steps (so they cover the same steps), and the loss is taken between the means over the group
+/// of `Q` and of `G`: since `G` is linear in the rewards and the bootstrap, that is VDN's target for
 /// `Q_tot = Σ Q_i` on the summed rewards, divided by `group`.
 ///
 /// Requires `T == burn_in + train_steps + n_step` and a batch that is a multiple of `group`.

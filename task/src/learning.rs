@@ -59,7 +59,8 @@ pub struct LearningConfig {
     /// (Matignon et al. 2007; Omidshafiei et al. 2017's Dec-HDRQN): an agent lowers a value
     /// more slowly than it raises it, so a move that bridges when the teammates play along is
     /// not unlearned each time an exploring teammate did not, the independent learners' trap
-    /// called relative overgeneralisation.
+    /// called relative overgeneralisation. Here 0.2, and 0.5 with VDN, stopped learning
+    /// altogether (docs/RESULTS.md, session 7).
     pub negative_td_weight: f64,
     /// Gradient steps between weight pushes to the agents.
     pub weights_every: u64,
