@@ -64,6 +64,13 @@ fn sequence_batch(
     .unwrap()
 }
 
+/// `count` random observations of the test layout.
+fn graphs(count: usize, seed: u64) -> Vec<LocalGraph> {
+    let layout = layout();
+    let mut r = rng(seed);
+    (0..count).map(|_| random_graph(&mut r, &layout)).collect()
+}
+
 fn argmax(q: &[f32]) -> usize {
     (0..q.len()).max_by(|&i, &j| q[i].total_cmp(&q[j])).unwrap()
 }
@@ -165,9 +172,7 @@ fn check_weighted(
     seed: u64,
 ) {
     let t = burn_in + train + n_step;
-    let layout = layout();
-    let mut r = rng(seed);
-    let graphs: Vec<LocalGraph> = (0..4 * t).map(|_| random_graph(&mut r, &layout)).collect();
+    let graphs = graphs(4 * t, seed);
     let w = windows(t, seed);
     let online = QNet::new(config(), 1 + seed as i64);
     let target = QNet::new(config(), 100 + seed as i64);
@@ -219,9 +224,7 @@ fn a_group_fits_the_mean_of_its_values_to_the_mean_of_its_targets() {
     tch::set_num_threads(1);
     let (burn_in, train, n) = (2, 6, 3);
     let t = burn_in + train + n;
-    let layout = layout();
-    let mut r = rng(7);
-    let graphs: Vec<LocalGraph> = (0..4 * t).map(|_| random_graph(&mut r, &layout)).collect();
+    let graphs = graphs(4 * t, 7);
     // Two samples of two agents: each pair shares its episode structure (the first runs
     // throughout, the second ends mid-window), not its observations, actions or rewards.
     let mut w = windows(t, 7);
@@ -285,9 +288,7 @@ fn only_the_online_net_gets_gradients() {
     tch::set_num_threads(1);
     let (burn_in, train, n) = (2, 3, 2);
     let t = burn_in + train + n;
-    let layout = layout();
-    let mut r = rng(4);
-    let graphs: Vec<LocalGraph> = (0..4 * t).map(|_| random_graph(&mut r, &layout)).collect();
+    let graphs = graphs(4 * t, 4);
     let w = windows(t, 4);
     let online = QNet::new(config(), 5);
     let target = QNet::new(config(), 6);
@@ -320,9 +321,7 @@ fn malformed_batches_are_errors() {
     tch::set_num_threads(1);
     let (burn_in, train) = (1, 2);
     let t = burn_in + train + 2;
-    let layout = layout();
-    let mut r = rng(7);
-    let graphs: Vec<LocalGraph> = (0..4 * t).map(|_| random_graph(&mut r, &layout)).collect();
+    let graphs = graphs(4 * t, 7);
     let mut w = windows(t, 7);
     let net = QNet::new(config(), 8);
     let p = |n_step| DqnParams {
