@@ -15,7 +15,7 @@ use swarmbridge_protocol::learning::{Pace, TransitionBatch, Weights};
 use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::swarm::{Control, Report};
 use swarmbridge_qnet::checkpoint::{self, CheckpointState};
-use swarmbridge_qnet::{QNetConfig, Trainer};
+use swarmbridge_qnet::{Mixer, MixerConfig, QNetConfig, Trainer};
 use swarmbridge_task::experiment::Experiment;
 use swarmbridge_task::observation::ObservationLayout;
 use swarmbridge_task::{Mixing, TimeLimit};
@@ -94,17 +94,35 @@ pub async fn run(
     let checkpoint_dir = run_dir.join(CHECKPOINT_DIR);
     std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
 
+    let group = l.mixing.group(experiment.task.agents);
+    let mixer_config = (l.mixing == Mixing::Qmix).then(|| MixerConfig {
+        agents: group,
+        state_features: group * config.node_features,
+        embed: l.mixer_embed,
+    });
     let (mut trainer, mut state) = if resume {
         let state = checkpoint::load_state(&checkpoint_dir)
             .with_context(|| format!("resuming from {}", checkpoint_dir.display()))?;
         let online = checkpoint::load_online(&checkpoint_dir, &config)?;
         let target = checkpoint::load_target(&checkpoint_dir, &config)?;
+        let trainer = Trainer::try_from_nets(online, target, l.learning_rate)?;
+        let trainer = match (checkpoint::load_mixers(&checkpoint_dir)?, mixer_config) {
+            (Some((mixer, target)), Some(want)) if mixer.config() == &want => {
+                trainer.with_mixer(mixer, target, l.learning_rate)?
+            }
+            (None, None) => trainer,
+            (found, want) => anyhow::bail!(
+                "{}: the checkpoint's mixer is {:?}, this experiment's {want:?}",
+                checkpoint_dir.display(),
+                found.as_ref().map(|(m, _)| m.config())
+            ),
+        };
         tracing::info!(
             gradient_steps = state.gradient_steps,
             env_steps = state.env_steps,
             "resumed from the checkpoint"
         );
-        (Trainer::from_nets(online, target, l.learning_rate), state)
+        (trainer, state)
     } else {
         let state = CheckpointState {
             format: checkpoint::FORMAT,
@@ -116,11 +134,19 @@ pub async fn run(
             episodes: 0,
             transitions_received: 0,
             wall_clock_s: 0.0,
+            mixer: mixer_config.clone(),
         };
-        (
-            Trainer::new(config.clone(), l.seed as i64, l.learning_rate),
-            state,
-        )
+        let trainer = Trainer::try_new(config.clone(), l.seed as i64, l.learning_rate)?;
+        let trainer = match mixer_config {
+            Some(mixer) => {
+                // Its own seed: the mixer's weights owe nothing to the network's.
+                let mixer = Mixer::try_new(mixer, !(l.seed as i64))?;
+                let target = mixer.try_clone()?;
+                trainer.with_mixer(mixer, target, l.learning_rate)?
+            }
+            None => trainer,
+        };
+        (trainer, state)
     };
     let shape = Shape {
         max_nodes: layout.max_nodes(),
@@ -130,10 +156,6 @@ pub async fn run(
     let cut_at = match l.time_limit {
         TimeLimit::Cut => Some(experiment.task.episode_steps),
         TimeLimit::Terminal => None,
-    };
-    let group = match l.mixing {
-        Mixing::Independent => 1,
-        Mixing::Vdn => experiment.task.agents,
     };
     let mut replay = Replay::new(shape, l.replay_capacity, l.reward_scale, cut_at, group);
     let mut rng = ChaCha8Rng::seed_from_u64(l.seed ^ state.gradient_steps);
@@ -297,7 +319,7 @@ pub async fn run(
                 push(bus, &trainer, &mut state).await?;
             }
             if due.checkpoint {
-                checkpoint::save(&checkpoint_dir, trainer.online(), trainer.target(), &state)?;
+                checkpoint::save(&checkpoint_dir, &trainer, &state)?;
                 tracing::info!(gradient_steps = state.gradient_steps, "checkpoint written");
             }
             continue;
@@ -322,7 +344,7 @@ pub async fn run(
         }
     };
     state.wall_clock_s = wall_before + session_start.elapsed().as_secs_f64();
-    checkpoint::save(&checkpoint_dir, trainer.online(), trainer.target(), &state)?;
+    checkpoint::save(&checkpoint_dir, &trainer, &state)?;
     push(bus, &trainer, &mut state).await?;
     dashboard.flush()?;
     tracing::info!(

@@ -5,6 +5,8 @@
 //! <dir>/online.ot    the online network's weights (tch VarStore format)
 //! <dir>/target.ot    the target network's weights
 //! <dir>/state.json   CheckpointState: the network's sizes and the training counters
+//! <dir>/mixer.ot          QMIX only: the mixer's weights (the agents never read it)
+//! <dir>/mixer-target.ot   QMIX only: the target mixer's
 //! ```
 //!
 //! A checkpoint is written next to the old one (`<dir>.new`) and swapped in by renames, so a
@@ -15,7 +17,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::{QNet, QNetConfig, QNetError};
+use crate::{Mixer, MixerConfig, QNet, QNetConfig, QNetError, Trainer};
 
 /// The online network's file.
 pub const ONLINE: &str = "online.ot";
@@ -23,6 +25,10 @@ pub const ONLINE: &str = "online.ot";
 pub const TARGET: &str = "target.ot";
 /// The counters' file.
 pub const STATE: &str = "state.json";
+/// The mixer's file (QMIX).
+pub const MIXER: &str = "mixer.ot";
+/// The target mixer's file (QMIX).
+pub const MIXER_TARGET: &str = "mixer-target.ot";
 /// Version of this layout.
 pub const FORMAT: u32 = 1;
 
@@ -47,6 +53,9 @@ pub struct CheckpointState {
     pub transitions_received: u64,
     /// Wall-clock seconds of training so far (over every resumed session).
     pub wall_clock_s: f64,
+    /// The mixer's sizes, if the run trains with QMIX (absent in every other checkpoint).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mixer: Option<MixerConfig>,
 }
 
 fn io(path: &Path, e: &std::io::Error) -> QNetError {
@@ -75,22 +84,26 @@ fn sibling(dir: &Path, suffix: &str) -> PathBuf {
     dir.with_file_name(name)
 }
 
-/// Saves both networks and the counters into `dir`, replacing what was there atomically.
-pub fn save(
-    dir: &Path,
-    online: &QNet,
-    target: &QNet,
-    state: &CheckpointState,
-) -> Result<(), QNetError> {
+/// Saves the trainer's networks (and mixers) and the counters into `dir`, replacing what was
+/// there atomically. `state.mixer` is written as the trainer's.
+pub fn save(dir: &Path, trainer: &Trainer, state: &CheckpointState) -> Result<(), QNetError> {
     let new = sibling(dir, "new");
     let old = sibling(dir, "old");
     if new.exists() {
         std::fs::remove_dir_all(&new).map_err(|e| io(&new, &e))?;
     }
     std::fs::create_dir_all(&new).map_err(|e| io(&new, &e))?;
-    online.save(&new.join(ONLINE))?;
-    target.save(&new.join(TARGET))?;
-    let text = serde_json::to_string_pretty(state)
+    trainer.online().save(&new.join(ONLINE))?;
+    trainer.target().save(&new.join(TARGET))?;
+    if let Some((mixer, target)) = trainer.mixer() {
+        std::fs::write(new.join(MIXER), mixer.to_bytes()?).map_err(|e| io(&new, &e))?;
+        std::fs::write(new.join(MIXER_TARGET), target.to_bytes()?).map_err(|e| io(&new, &e))?;
+    }
+    let state = CheckpointState {
+        mixer: trainer.mixer().map(|(m, _)| m.config().clone()),
+        ..state.clone()
+    };
+    let text = serde_json::to_string_pretty(&state)
         .map_err(|e| QNetError::Checkpoint(format!("encoding the state: {e}")))?;
     std::fs::write(new.join(STATE), text).map_err(|e| io(&new, &e))?;
     if old.exists() {
@@ -145,4 +158,20 @@ fn load_net(dir: &Path, file: &str, config: &QNetConfig) -> Result<QNet, QNetErr
     let mut net = QNet::new(config.clone(), 0);
     net.load(&dir.join(file))?;
     Ok(net)
+}
+
+/// The mixer and target mixer of the checkpoint in `dir`: `None` if it was not trained with QMIX.
+pub fn load_mixers(dir: &Path) -> Result<Option<(Mixer, Mixer)>, QNetError> {
+    let dir = resolve(dir);
+    let Some(config) = load_state(&dir)?.mixer else {
+        return Ok(None);
+    };
+    let read = |file: &str| -> Result<Mixer, QNetError> {
+        let path = dir.join(file);
+        let bytes = std::fs::read(&path).map_err(|e| io(&path, &e))?;
+        let mut mixer = Mixer::try_new(config.clone(), 0)?;
+        mixer.load_bytes(&bytes)?;
+        Ok(mixer)
+    };
+    Ok(Some((read(MIXER)?, read(MIXER_TARGET)?)))
 }

@@ -8,7 +8,8 @@
 //! - the agent process calls [`QNet::act`] once per decision step for all its arenas, keeping a
 //!   [`RecurrentState`] per arena as plain data;
 //! - the learner replays stored sequences through [`QNet::forward`] and trains with a
-//!   [`Trainer`] ([`double_dqn_loss`] over burn-in + train + n-step windows).
+//!   [`Trainer`] ([`double_dqn_loss`] over burn-in + train + n-step windows, or [`qmix_loss`]
+//!   with a [`Mixer`] of the agents' values that only the learner has).
 //!
 //! Padding slots of an observation never influence the output: their contents are zeroed on
 //! entry and the attention never reaches them. Weights cross processes as bytes in tch's
@@ -24,13 +25,16 @@ mod gat;
 mod graph;
 mod init;
 mod loss;
+mod mixer;
 mod net;
 mod trainer;
+mod weights;
 
 pub use config::{ConfigError, QNetConfig, RecurrentState};
 pub use error::QNetError;
 pub use graph::GraphBatch;
-pub use loss::{DqnParams, SequenceBatch, double_dqn_loss};
+pub use loss::{DqnParams, SequenceBatch, double_dqn_loss, qmix_loss};
+pub use mixer::{Mixer, MixerConfig, joint_state};
 pub use net::{QNet, greedy};
 pub use trainer::{GRAD_CLIP_NORM, TrainStats, Trainer};
 

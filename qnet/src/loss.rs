@@ -6,6 +6,7 @@ use crate::ACTIONS;
 use crate::error::QNetError;
 use crate::graph::GraphBatch;
 use crate::init::{FLOAT_CPU, dim};
+use crate::mixer::{Mixer, joint_state};
 use crate::net::QNet;
 
 /// Sequences sampled from replay, each window `burn_in + train_steps + n_step` steps long: the
@@ -117,7 +118,8 @@ impl Default for DqnParams {
 /// With `group` > 1 the `group` windows of a sample are the agents of one arena over the same
 /// steps (so they cover the same steps), and the loss is taken between the means over the group
 /// of `Q` and of `G`: since `G` is linear in the rewards and the bootstrap, that is VDN's target for
-/// `Q_tot = Σ Q_i` on the summed rewards, divided by `group`.
+/// `Q_tot = Σ Q_i` on the summed rewards, divided by `group`. [`qmix_loss`] mixes them by a
+/// network instead of the mean.
 ///
 /// Requires `T == burn_in + train_steps + n_step` and a batch that is a multiple of `group`.
 /// Returns the mean Huber loss over the covered steps (a scalar with gradients into `online`; 0
@@ -125,6 +127,64 @@ impl Default for DqnParams {
 pub fn double_dqn_loss(
     online: &QNet,
     target: &QNet,
+    batch: &SequenceBatch,
+    params: &DqnParams,
+) -> Result<(Tensor, f64), QNetError> {
+    loss(online, target, Mix::Mean, batch, params)
+}
+
+/// [`double_dqn_loss`] with the group's values mixed by QMIX's monotonic network instead of their
+/// mean: the loss is between `Q_tot = mixer(Q_1 … Q_N; s_t)` of the actions taken and
+/// `mean_i Σ_{k<n} γ^k r^i_{t+k} + γ^n target_mixer(Q^target_i(s_{t+n}, a*_i); s_{t+n})`, each
+/// agent's bootstrap action `a*_i` the online net's greedy one (double DQN per agent, as in
+/// QMIX), and the joint state `s` built by [`joint_state`] from the agents' own nodes. The
+/// rewards' mean is the team reward where every agent is rewarded alike (DESIGN §3).
+///
+/// Requires `params.group` equal to the mixer's agents, and both mixers of one configuration.
+pub fn qmix_loss(
+    online: &QNet,
+    target: &QNet,
+    mixers: (&Mixer, &Mixer),
+    batch: &SequenceBatch,
+    params: &DqnParams,
+) -> Result<(Tensor, f64), QNetError> {
+    let (mixer, target_mixer) = mixers;
+    if mixer.config() != target_mixer.config() || mixer.config().agents != params.group {
+        return Err(QNetError::Invalid(format!(
+            "mixers of {:?} and {:?} for groups of {}",
+            mixer.config(),
+            target_mixer.config(),
+            params.group
+        )));
+    }
+    loss(
+        online,
+        target,
+        Mix::Monotonic {
+            mixer,
+            target_mixer,
+        },
+        batch,
+        params,
+    )
+}
+
+/// How a group's values become the one the loss fits.
+#[derive(Clone, Copy)]
+enum Mix<'a> {
+    /// Their mean (a group of one: the value itself).
+    Mean,
+    /// QMIX's network, with its target for the bootstrap.
+    Monotonic {
+        mixer: &'a Mixer,
+        target_mixer: &'a Mixer,
+    },
+}
+
+fn loss(
+    online: &QNet,
+    target: &QNet,
+    mix: Mix<'_>,
     batch: &SequenceBatch,
     params: &DqnParams,
 ) -> Result<(Tensor, f64), QNetError> {
@@ -187,8 +247,6 @@ pub fn double_dqn_loss(
     // 1 where the return reaches its bootstrap; `ended` is 1 where it stops at a done; a return
     // that runs into padding with neither has no target at all.
     let bootstraps = alive * steps(&valid, n);
-    let target_value = (ret + &bootstraps * steps(&bootstrap, n) * discount).detach();
-
     let actions = batch
         .actions
         .narrow(1, dim(burn_in), dim(train))
@@ -197,22 +255,30 @@ pub fn double_dqn_loss(
         .narrow(1, 0, dim(train))
         .gather(2, &actions, false)
         .squeeze_dim(-1);
-    let covered = steps(&valid, 0) * (ended + bootstraps);
-    let (q_taken, target_value, covered) = if params.group > 1 {
-        let grouped = [
-            dim(graphs.batch / params.group),
-            dim(params.group),
-            dim(train),
-        ];
-        let mean = |t: &Tensor| t.view(grouped).mean_dim(1, false, Kind::Float);
-        (
-            mean(&q_taken),
-            mean(&target_value),
-            covered.view(grouped).select(1, 0),
-        )
-    } else {
-        (q_taken, target_value, covered)
+    let covered = steps(&valid, 0) * (ended + &bootstraps);
+
+    // The group's windows side by side: `[G, train, group]`, and what they share, `[G, train]`.
+    let (samples, group) = (dim(graphs.batch / params.group), dim(params.group));
+    let side_by_side = |t: &Tensor| t.view([samples, group, dim(train)]).permute([0, 2, 1]);
+    let shared = |t: &Tensor| t.view([samples, group, dim(train)]).select(1, 0);
+    let mean = |t: &Tensor| side_by_side(t).mean_dim(-1, false, Kind::Float);
+    let boot_values = steps(&bootstrap, n);
+    let (q_taken, boot_value) = match mix {
+        Mix::Mean => (mean(&q_taken), mean(&boot_values)),
+        Mix::Monotonic {
+            mixer,
+            target_mixer,
+        } => {
+            let state = joint_state(&rest, params.group)?;
+            let at = |k: usize| state.narrow(1, dim(k), dim(train));
+            let q_tot = mixer.f_forward(&side_by_side(&q_taken), &at(0))?;
+            let boot =
+                tch::no_grad(|| target_mixer.f_forward(&side_by_side(&boot_values), &at(n)))?;
+            (q_tot, boot)
+        }
     };
+    let target_value = (mean(&ret) + shared(&bootstraps) * boot_value * discount).detach();
+    let covered = shared(&covered);
     let count = covered.sum(Kind::Float).clamp_min(1.0);
     let huber = q_taken.huber_loss(&target_value, Reduction::None, params.huber_delta);
     let weight = if params.negative_td_weight < 1.0 {

@@ -1,7 +1,5 @@
 //! The Q-network: node encoder → two GATv2 layers → LSTM over the agent's history → dueling head.
 
-use std::collections::HashMap;
-use std::io::Cursor;
 use std::path::Path;
 
 use swarmbridge_task::LocalGraph;
@@ -14,6 +12,7 @@ use crate::error::QNetError;
 use crate::gat::{GatLayer, StarPattern};
 use crate::graph::GraphBatch;
 use crate::init::{Dense, FLOAT_CPU, SeededInit, dim};
+use crate::weights;
 
 /// The shared Q-network, with its parameters in its own [`nn::VarStore`] on the CPU.
 #[derive(Debug)]
@@ -279,52 +278,14 @@ impl QNet {
 
     /// The weights, in tch's VarStore stream format (a libtorch archive of named tensors).
     pub fn to_bytes(&self) -> Result<Vec<u8>, QNetError> {
-        let mut bytes = Vec::new();
-        self.vs.save_to_stream(&mut bytes)?;
-        Ok(bytes)
+        weights::to_bytes(&self.vs)
     }
 
     /// Replaces the weights with [`to_bytes`](Self::to_bytes) output. All or nothing: bytes that
     /// do not parse, or hold a tensor too many, too few, or of another name, shape or kind,
     /// leave this network unchanged and are an error.
     pub fn load_bytes(&mut self, bytes: &[u8]) -> Result<(), QNetError> {
-        let loaded =
-            Tensor::load_multi_from_stream_with_device(Cursor::new(bytes.to_vec()), Device::Cpu)?;
-        let mut by_name = HashMap::with_capacity(loaded.len());
-        for (name, tensor) in loaded {
-            if by_name.insert(name.clone(), tensor).is_some() {
-                return Err(QNetError::Weights(format!("tensor {name} appears twice")));
-            }
-        }
-        let variables = self.vs.variables();
-        if let Some(extra) = by_name.keys().find(|n| !variables.contains_key(*n)) {
-            return Err(QNetError::Weights(format!("unexpected tensor {extra}")));
-        }
-        let mut pairs = Vec::with_capacity(variables.len());
-        for (name, var) in variables {
-            let Some(src) = by_name.remove(&name) else {
-                return Err(QNetError::Weights(format!("missing tensor {name}")));
-            };
-            let (want, got) = (var.size(), src.size());
-            if want != got {
-                return Err(QNetError::Weights(format!(
-                    "{name} has shape {got:?}, expected {want:?}"
-                )));
-            }
-            let kind = src.f_kind()?;
-            if kind != Kind::Float {
-                return Err(QNetError::Weights(format!(
-                    "{name} is {kind:?}, expected Float"
-                )));
-            }
-            pairs.push((var, src));
-        }
-        tch::no_grad(|| {
-            for (mut var, src) in pairs {
-                var.f_copy_(&src)?;
-            }
-            Ok(())
-        })
+        weights::load_bytes(&self.vs, bytes)
     }
 
     /// Writes [`to_bytes`](Self::to_bytes) to a file.

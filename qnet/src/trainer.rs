@@ -1,10 +1,12 @@
-//! The learner's optimisation loop: online net, target net, Adam.
+//! The learner's optimisation loop: online net, target net, Adam, and for QMIX the mixer and its
+//! target.
 
 use tch::{Tensor, nn, nn::OptimizerConfig};
 
 use crate::config::QNetConfig;
 use crate::error::QNetError;
-use crate::loss::{DqnParams, SequenceBatch, double_dqn_loss};
+use crate::loss::{DqnParams, SequenceBatch, double_dqn_loss, qmix_loss};
+use crate::mixer::Mixer;
 use crate::net::QNet;
 
 /// Gradients are rescaled to at most this global L2 norm before each step, as R2D2 and most
@@ -27,13 +29,22 @@ pub struct Trainer {
     online: QNet,
     target: QNet,
     optimizer: nn::Optimizer,
+    mixing: Option<Mixing>,
     steps: u64,
+}
+
+/// QMIX's mixer, its target and their own Adam (a `VarStore` is one optimiser's).
+struct Mixing {
+    online: Mixer,
+    target: Mixer,
+    optimizer: nn::Optimizer,
 }
 
 impl std::fmt::Debug for Trainer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Trainer")
             .field("config", self.online.config())
+            .field("mixer", &self.mixer().map(|(m, _)| m.config()))
             .field("steps", &self.steps)
             .finish_non_exhaustive()
     }
@@ -85,8 +96,33 @@ impl Trainer {
             online,
             target,
             optimizer,
+            mixing: None,
             steps: 0,
         })
+    }
+
+    /// Trains with QMIX's `mixer` (and `target` its target copy), with its own Adam at `lr`:
+    /// [`train_step`](Self::train_step) then takes [`qmix_loss`].
+    pub fn with_mixer(mut self, mixer: Mixer, target: Mixer, lr: f64) -> Result<Self, QNetError> {
+        if mixer.config() != target.config() {
+            return Err(QNetError::Weights(format!(
+                "target mixer {:?} differs from the online {:?}",
+                target.config(),
+                mixer.config()
+            )));
+        }
+        let optimizer = nn::Adam::default().build(mixer.var_store(), lr)?;
+        self.mixing = Some(Mixing {
+            online: mixer,
+            target,
+            optimizer,
+        });
+        Ok(self)
+    }
+
+    /// The mixer and its target, if training with QMIX.
+    pub fn mixer(&self) -> Option<(&Mixer, &Mixer)> {
+        self.mixing.as_ref().map(|m| (&m.online, &m.target))
     }
 
     /// The network being trained (whose weights go to the agents).
@@ -107,6 +143,9 @@ impl Trainer {
     /// Changes the learning rate (for a schedule).
     pub fn set_lr(&mut self, lr: f64) {
         self.optimizer.set_lr(lr);
+        if let Some(m) = &mut self.mixing {
+            m.optimizer.set_lr(lr);
+        }
     }
 
     /// Loads weights (a checkpoint's) into both nets. Adam's moments are kept.
@@ -115,18 +154,35 @@ impl Trainer {
         self.sync_target()
     }
 
-    /// One Adam step on [`double_dqn_loss`], with the gradient's global norm clipped to
-    /// [`GRAD_CLIP_NORM`].
+    /// One Adam step on [`double_dqn_loss`] (or [`qmix_loss`] with a mixer), with the gradient's
+    /// global norm, over the network and the mixer, clipped to [`GRAD_CLIP_NORM`].
     pub fn train_step(
         &mut self,
         batch: &SequenceBatch,
         params: &DqnParams,
     ) -> Result<TrainStats, QNetError> {
-        let (loss, td_abs) = double_dqn_loss(&self.online, &self.target, batch, params)?;
+        let (loss, td_abs) = match &self.mixing {
+            None => double_dqn_loss(&self.online, &self.target, batch, params)?,
+            Some(m) => qmix_loss(
+                &self.online,
+                &self.target,
+                (&m.online, &m.target),
+                batch,
+                params,
+            )?,
+        };
         self.optimizer.zero_grad();
+        if let Some(m) = &mut self.mixing {
+            m.optimizer.zero_grad();
+        }
         loss.f_backward()?;
-        let grad_norm = tch::no_grad(|| clip_grad_norm(&self.online, GRAD_CLIP_NORM))?;
+        let mut stores = vec![self.online.var_store()];
+        stores.extend(self.mixing.as_ref().map(|m| m.online.var_store()));
+        let grad_norm = tch::no_grad(|| clip_grad_norm(&stores, GRAD_CLIP_NORM))?;
         self.optimizer.step();
+        if let Some(m) = &mut self.mixing {
+            m.optimizer.step();
+        }
         self.steps += 1;
         Ok(TrainStats {
             loss: f64::try_from(&loss)?,
@@ -135,19 +191,22 @@ impl Trainer {
         })
     }
 
-    /// Copies the online weights into the target net.
+    /// Copies the online weights into the target net (and the mixer's into its target).
     pub fn sync_target(&mut self) -> Result<(), QNetError> {
+        if let Some(m) = &mut self.mixing {
+            m.target.copy_from(&m.online)?;
+        }
         self.target.copy_from(&self.online)
     }
 }
 
-/// Rescales the gradients to at most `max` global L2 norm; returns the norm before.
-fn clip_grad_norm(net: &QNet, max: f64) -> Result<f64, QNetError> {
-    let grads: Vec<Tensor> = net
-        .var_store()
-        .trainable_variables()
+/// Rescales the gradients of every store's variables to at most `max` global L2 norm together;
+/// returns the norm before.
+fn clip_grad_norm(stores: &[&nn::VarStore], max: f64) -> Result<f64, QNetError> {
+    let grads: Vec<Tensor> = stores
         .iter()
-        .map(Tensor::grad)
+        .flat_map(|vs| vs.trainable_variables())
+        .map(|v| v.grad())
         .filter(Tensor::defined)
         .collect();
     if grads.is_empty() {

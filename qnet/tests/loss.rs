@@ -5,7 +5,10 @@ mod common;
 
 use common::{batch_of, config, layout, random_graph, rng, values};
 use rand::Rng;
-use swarmbridge_qnet::{ACTIONS, DqnParams, QNet, QNetError, SequenceBatch, double_dqn_loss};
+use swarmbridge_qnet::{
+    ACTIONS, DqnParams, Mixer, MixerConfig, QNet, QNetError, SequenceBatch, double_dqn_loss,
+    qmix_loss,
+};
 use swarmbridge_task::LocalGraph;
 use tch::Tensor;
 
@@ -41,6 +44,23 @@ fn windows(t: usize, seed: u64) -> Windows {
     }
     for s in t - 3..t {
         w.valid[3 * t + s] = false;
+    }
+    w
+}
+
+/// Two samples of two agents: each pair shares its episode structure (the first runs
+/// throughout, the second ends mid-window), not its observations, actions or rewards.
+fn paired_windows(t: usize, seed: u64) -> Windows {
+    let mut w = windows(t, seed);
+    for s in 0..t {
+        w.done[s] = false;
+        w.valid[s] = true;
+        w.done[t + s] = false;
+        w.valid[t + s] = true;
+        w.done[2 * t + s] = s == 5;
+        w.valid[2 * t + s] = s <= 5;
+        w.done[3 * t + s] = s == 5;
+        w.valid[3 * t + s] = s <= 5;
     }
     w
 }
@@ -95,7 +115,8 @@ fn naive(
 ) -> (f64, f64) {
     let terms = naive_terms(online, target, w, graphs, burn_in, train, p);
     let (mut loss, mut td) = (0.0, 0.0);
-    for &(_, _, taken, g) in &terms {
+    for term in &terms {
+        let (taken, g) = (term.taken, term.target(p));
         let weight = if g < taken { p.negative_td_weight } else { 1.0 };
         loss += weight * huber(taken - g, p.huber_delta);
         td += (taken - g).abs();
@@ -104,7 +125,31 @@ fn naive(
     (loss / count, td / count)
 }
 
-/// Every covered step's `(sequence, step, Q(s, a), G)`, by hand.
+/// One covered step, by hand.
+struct Term {
+    /// Sequence.
+    b: usize,
+    /// Step in it.
+    t: usize,
+    /// `Q(s_t, a_t)`.
+    taken: f64,
+    /// `Σ_{k<n} γ^k r_{t+k}`, up to a done.
+    ret: f64,
+    /// `Q_target(s_{t+n}, argmax Q_online(s_{t+n}))`, unless the return ended at a done.
+    bootstrap: Option<f64>,
+}
+
+impl Term {
+    /// `G`: the return and the discounted bootstrap.
+    fn target(&self, p: &DqnParams) -> f64 {
+        self.ret
+            + self
+                .bootstrap
+                .map_or(0.0, |q| p.gamma.powi(p.n_step as i32) * q)
+    }
+}
+
+/// Every covered step, by hand.
 fn naive_terms(
     online: &QNet,
     target: &QNet,
@@ -113,7 +158,7 @@ fn naive_terms(
     burn_in: usize,
     train: usize,
     p: &DqnParams,
-) -> Vec<(usize, usize, f64, f64)> {
+) -> Vec<Term> {
     let config = config();
     let batch = batch_of(&config, w.b, w.t, graphs);
     let q_on = values(&online.forward(&batch, None).0);
@@ -148,12 +193,18 @@ fn naive_terms(
                 // Cut short (a time limit), not ended: no target, no loss.
                 continue;
             }
-            if !ended {
+            let bootstrap = (!ended).then(|| {
                 let best = argmax(&q(&q_on, b, next));
-                g += p.gamma.powi(p.n_step as i32) * f64::from(q(&q_tg, b, next)[best]);
-            }
+                f64::from(q(&q_tg, b, next)[best])
+            });
             let taken = f64::from(q(&q_on, b, t)[w.actions[at(t)] as usize]);
-            terms.push((b, t, taken, g));
+            terms.push(Term {
+                b,
+                t,
+                taken,
+                ret: g,
+                bootstrap,
+            });
         }
     }
     terms
@@ -225,19 +276,7 @@ fn a_group_fits_the_mean_of_its_values_to_the_mean_of_its_targets() {
     let (burn_in, train, n) = (2, 6, 3);
     let t = burn_in + train + n;
     let graphs = graphs(4 * t, 7);
-    // Two samples of two agents: each pair shares its episode structure (the first runs
-    // throughout, the second ends mid-window), not its observations, actions or rewards.
-    let mut w = windows(t, 7);
-    for s in 0..t {
-        w.done[s] = false;
-        w.valid[s] = true;
-        w.done[t + s] = false;
-        w.valid[t + s] = true;
-        w.done[2 * t + s] = s == 5;
-        w.valid[2 * t + s] = s <= 5;
-        w.done[3 * t + s] = s == 5;
-        w.valid[3 * t + s] = s <= 5;
-    }
+    let w = paired_windows(t, 7);
     let online = QNet::new(config(), 8);
     let target = QNet::new(config(), 9);
     let p = DqnParams {
@@ -252,9 +291,9 @@ fn a_group_fits_the_mean_of_its_values_to_the_mean_of_its_targets() {
     let loss = f64::try_from(&loss).unwrap();
     let terms = naive_terms(&online, &target, &w, &graphs, burn_in, train, &p);
     let mut mixed = std::collections::BTreeMap::<(usize, usize), (f64, f64, u32)>::new();
-    for (b, step, taken, g) in terms {
-        let m = mixed.entry((b / 2, step)).or_default();
-        *m = (m.0 + taken / 2.0, m.1 + g / 2.0, m.2 + 1);
+    for term in terms {
+        let m = mixed.entry((term.b / 2, term.t)).or_default();
+        *m = (m.0 + term.taken / 2.0, m.1 + term.target(&p) / 2.0, m.2 + 1);
     }
     assert!(
         mixed.values().all(|m| m.2 == 2),
@@ -281,6 +320,82 @@ fn a_group_fits_the_mean_of_its_values_to_the_mean_of_its_targets() {
     // A batch that is not whole groups is refused.
     let p3 = DqnParams { group: 3, ..p };
     assert!(double_dqn_loss(&online, &target, &batch, &p3).is_err());
+}
+
+#[test]
+fn qmix_fits_the_mixed_values_to_the_mixed_bootstrap_of_the_target_mixer() {
+    tch::set_num_threads(1);
+    let (burn_in, train, n) = (2, 6, 3);
+    let t = burn_in + train + n;
+    let graphs = graphs(4 * t, 11);
+    let w = paired_windows(t, 11);
+    let online = QNet::new(config(), 12);
+    let target = QNet::new(config(), 13);
+    let features = config().node_features;
+    let mixer_config = MixerConfig {
+        agents: 2,
+        state_features: 2 * features,
+        embed: 8,
+    };
+    let mixer = Mixer::try_new(mixer_config.clone(), 14).unwrap();
+    let target_mixer = Mixer::try_new(mixer_config, 15).unwrap();
+    let p = DqnParams {
+        gamma: 0.9,
+        n_step: n,
+        huber_delta: 0.3,
+        group: 2,
+        negative_td_weight: 1.0,
+    };
+    let batch = sequence_batch(&w, &graphs, burn_in, train);
+    let (loss, td) = qmix_loss(&online, &target, (&mixer, &target_mixer), &batch, &p).unwrap();
+    assert!(loss.requires_grad());
+    let loss = f64::try_from(&loss).unwrap();
+
+    // By hand: each (sample, step) mixes its two agents' terms, in the joint state of that step
+    // (both agents' own nodes side by side, the lower id first).
+    let state = |sample: usize, step: usize| {
+        let own = |b: usize| graphs[b * t + step].nodes()[..features].to_vec();
+        let joint = [own(2 * sample), own(2 * sample + 1)].concat();
+        Tensor::from_slice(&joint).view([1, 1, 2 * features as i64])
+    };
+    let mix = |m: &Mixer, q: [f64; 2], s: Tensor| {
+        let q = Tensor::from_slice(&[q[0] as f32, q[1] as f32]).view([1, 1, 2]);
+        f64::try_from(m.f_forward(&q, &s).unwrap().view(-1)).unwrap()
+    };
+    let terms = naive_terms(&online, &target, &w, &graphs, burn_in, train, &p);
+    let mut by_step = std::collections::BTreeMap::<(usize, usize), Vec<Term>>::new();
+    for term in terms {
+        by_step.entry((term.b / 2, term.t)).or_default().push(term);
+    }
+    let (mut want_loss, mut want_td) = (0.0, 0.0);
+    for (&(sample, step), pair) in &by_step {
+        assert_eq!(pair.len(), 2, "both agents cover each step");
+        let q_tot = mix(&mixer, [pair[0].taken, pair[1].taken], state(sample, step));
+        let ret = (pair[0].ret + pair[1].ret) / 2.0;
+        let g = match (pair[0].bootstrap, pair[1].bootstrap) {
+            (Some(a), Some(b)) => {
+                let next = mix(&target_mixer, [a, b], state(sample, step + n));
+                ret + p.gamma.powi(n as i32) * next
+            }
+            (None, None) => ret,
+            _ => panic!("a pair shares its episode's end"),
+        };
+        want_loss += huber(q_tot - g, p.huber_delta);
+        want_td += (q_tot - g).abs();
+    }
+    let count = by_step.len() as f64;
+    let (want_loss, want_td) = (want_loss / count, want_td / count);
+    assert!(
+        (loss - want_loss).abs() < 1e-5 * want_loss.max(1.0),
+        "{loss} vs {want_loss}"
+    );
+    assert!(
+        (td - want_td).abs() < 1e-5 * want_td.max(1.0),
+        "{td} vs {want_td}"
+    );
+    // Mixers for another group size are refused.
+    let p3 = DqnParams { group: 4, ..p };
+    assert!(qmix_loss(&online, &target, (&mixer, &target_mixer), &batch, &p3).is_err());
 }
 
 #[test]

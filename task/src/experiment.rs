@@ -350,6 +350,7 @@ mod shipped {
             [
                 "approach-a",
                 "approach-a-node",
+                "approach-a-qmix",
                 "approach-a-vdn",
                 "approach-b",
                 "approach-c",

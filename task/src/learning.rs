@@ -54,6 +54,8 @@ pub struct LearningConfig {
     pub time_limit: TimeLimit,
     /// Whether the agents' values are learned each alone or mixed (see [`Mixing`]).
     pub mixing: Mixing,
+    /// Width of QMIX's mixing layer and of its hypernetworks' hidden layer (`mixing = "qmix"`).
+    pub mixer_embed: usize,
     /// Weight of the loss on a step whose target is below its Q-value (a negative TD error),
     /// in `(0, 1]`. 1 is the plain loss (DESIGN §7). Less makes the learners *hysteretic*
     /// (Matignon et al. 2007; Omidshafiei et al. 2017's Dec-HDRQN): an agent lowers a value
@@ -99,6 +101,7 @@ impl Default for LearningConfig {
             explore_slot_fraction: 0.0,
             time_limit: TimeLimit::Terminal,
             mixing: Mixing::Independent,
+            mixer_embed: 32,
             negative_td_weight: 1.0,
             weights_every: 50,
             checkpoint_every: 1_000,
@@ -141,6 +144,21 @@ pub enum Mixing {
     /// `Q_i` learns its own share of the team's value rather than the teammates' noise. Each
     /// sample is `N` windows, so a `batch_size` of `b` trains `b × N` windows.
     Vdn,
+    /// QMIX (Rashid et al., 2018), not DESIGN §7's method: as [`Vdn`](Self::Vdn), but the team's
+    /// value is a monotonic network of the `Q_i` whose weights the learner computes from the joint
+    /// state (every agent's own node), so an agent's share may depend on where the others are.
+    /// The mixer is the learner's alone.
+    Qmix,
+}
+
+impl Mixing {
+    /// Agents whose transitions form one sample: 1 for independent learners, else all `agents`.
+    pub fn group(self, agents: usize) -> usize {
+        match self {
+            Self::Independent => 1,
+            Self::Vdn | Self::Qmix => agents,
+        }
+    }
 }
 
 /// A learning parameter out of range: `(field, value, bound)`.
@@ -226,6 +244,12 @@ impl LearningConfig {
             self.batch_size >= 1,
             "learning.batch_size",
             self.batch_size.to_string(),
+            "≥ 1",
+        )?;
+        check(
+            self.mixer_embed >= 1,
+            "learning.mixer_embed",
+            self.mixer_embed.to_string(),
             "≥ 1",
         )?;
         check(

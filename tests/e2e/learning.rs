@@ -85,7 +85,21 @@ fn a_short_value_decomposed_hysteretic_training_learns_too() {
     );
 }
 
-fn short_training_learns(name: &str, learning: &str) {
+/// The same with QMIX: the learner trains a mixer of the three agents' values beside the network
+/// and checkpoints it; the agents, which never see the mixer, evaluate the checkpoint.
+#[test]
+fn a_short_qmix_training_learns_and_checkpoints_its_mixer() {
+    let (_scratch, run) =
+        short_training_learns("learning-qmix", "mixing = \"qmix\"\nmixer_embed = 8\n");
+    assert_eq!(state(&run)["mixer"]["agents"], 3);
+    assert!(run.join("checkpoint/mixer.ot").exists());
+    assert!(run.join("checkpoint/mixer-target.ot").exists());
+}
+
+/// Trains experiment [`experiment_with`] `learning` through the real processes, checks that it
+/// learned, pushed weights and evaluated its checkpoint; returns the run directory (kept while
+/// its scratch folder lives).
+fn short_training_learns(name: &str, learning: &str) -> (Scratch, std::path::PathBuf) {
     let scratch = Scratch::new(name);
     let file = scratch.experiment("e", &experiment_with(6_000, 200, learning));
     let run = scratch.0.join("run");
@@ -103,7 +117,11 @@ fn short_training_learns(name: &str, learning: &str) {
     );
 
     // The learner trained as configured (one agent per sample, or all three mixed).
-    let group = if learning.contains("vdn") { 3 } else { 1 };
+    let group = if learning.contains("vdn") || learning.contains("qmix") {
+        3
+    } else {
+        1
+    };
     assert!(
         log("learner.log").contains(&format!("agents_per_sample={group}")),
         "{}",
@@ -154,6 +172,7 @@ fn short_training_learns(name: &str, learning: &str) {
         gradient_steps + 40 >= due,
         "{gradient_steps} gradient steps, {due} due after {env_steps} environment steps"
     );
+    (scratch, run)
 }
 
 fn learner_pid(run: &Path) -> Option<u32> {
