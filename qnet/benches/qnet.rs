@@ -7,7 +7,8 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use swarmbridge_qnet::{
-    ACTIONS, DqnParams, GraphBatch, QNet, QNetConfig, RecurrentState, SequenceBatch, Trainer,
+    ACTIONS, DqnParams, GraphBatch, Mixer, MixerConfig, QNet, QNetConfig, RecurrentState,
+    SequenceBatch, Trainer,
 };
 use swarmbridge_task::{
     Action, LocalGraph, NeighbourView, ObservationInput, ObservationLayout, TaskConfig,
@@ -59,14 +60,26 @@ fn act(c: &mut Criterion) {
     group.finish();
 }
 
-/// DESIGN §7's starting batch and window, and the smaller ones the experiment files use on CPU.
+/// DESIGN §7's starting batch and window, the smaller ones the experiment files use on CPU, and
+/// those of approach-a-vdn and approach-a-qmix (6 samples of 3 agents, mixed by their mean or by
+/// QMIX's mixer of width 32).
 fn train_step(c: &mut Criterion) {
-    for (b, burn_in, train, n) in [(32, 8, 16, 4), (16, 4, 8, 4)] {
-        train_step_of(c, b, burn_in, train, n);
+    for (b, burn_in, train, n, group, mixer) in [
+        (32, 8, 16, 4, 1, false),
+        (16, 4, 8, 4, 1, false),
+        (18, 4, 8, 4, 3, false),
+        (18, 4, 8, 4, 3, true),
+    ] {
+        train_step_of(c, (b, burn_in, train, n), group, mixer);
     }
 }
 
-fn train_step_of(c: &mut Criterion, b: usize, burn_in: usize, train: usize, n: usize) {
+fn train_step_of(
+    c: &mut Criterion,
+    (b, burn_in, train, n): (usize, usize, usize, usize),
+    group: usize,
+    mixer: bool,
+) {
     tch::set_num_threads(1);
     let layout = layout();
     let config = QNetConfig::for_layout(&layout);
@@ -94,16 +107,31 @@ fn train_step_of(c: &mut Criterion, b: usize, burn_in: usize, train: usize, n: u
         gamma: 0.99,
         n_step: n,
         huber_delta: 1.0,
-        group: 1,
+        group,
         negative_td_weight: 1.0,
     };
+    let state_features = group * config.node_features;
     let mut trainer = Trainer::new(config, 3, 1e-4);
-    c.bench_function(
-        &format!("train_step B{b} T{t} ({burn_in}+{train}+{n})"),
-        |bench| {
-            bench.iter(|| black_box(trainer.train_step(&batch, &params).unwrap()));
-        },
-    );
+    let mut name = format!("train_step B{b} T{t} ({burn_in}+{train}+{n})");
+    if mixer {
+        let mixer = Mixer::try_new(
+            MixerConfig {
+                agents: group,
+                state_features,
+                embed: 32,
+            },
+            4,
+        )
+        .unwrap();
+        let target = mixer.try_clone().unwrap();
+        trainer = trainer.with_mixer(mixer, target, 1e-4).unwrap();
+        name.push_str(&format!(" qmix of {group}"));
+    } else if group > 1 {
+        name.push_str(&format!(" vdn of {group}"));
+    }
+    c.bench_function(&name, |bench| {
+        bench.iter(|| black_box(trainer.train_step(&batch, &params).unwrap()));
+    });
 }
 
 criterion_group!(benches, act, train_step);
