@@ -95,6 +95,18 @@ fn argmax(q: &[f32]) -> usize {
     (0..q.len()).max_by(|&i, &j| q[i].total_cmp(&q[j])).unwrap()
 }
 
+/// The loss and mean |TD error| equal the hand-written ones to float error.
+fn assert_close((loss, td): (f64, f64), (want_loss, want_td): (f64, f64)) {
+    assert!(
+        (loss - want_loss).abs() < 1e-5 * want_loss.max(1.0),
+        "loss {loss} vs {want_loss}"
+    );
+    assert!(
+        (td - want_td).abs() < 1e-5 * want_td.max(1.0),
+        "td {td} vs {want_td}"
+    );
+}
+
 fn huber(x: f64, delta: f64) -> f64 {
     if x.abs() <= delta {
         0.5 * x * x
@@ -239,14 +251,7 @@ fn check_weighted(
     assert!(loss.requires_grad());
     let loss = f64::try_from(&loss).unwrap();
     let (want_loss, want_td) = naive(&online, &target, &w, &graphs, burn_in, train, &p);
-    assert!(
-        (loss - want_loss).abs() < 1e-5 * want_loss.max(1.0),
-        "n {n_step}: loss {loss} vs {want_loss}"
-    );
-    assert!(
-        (td - want_td).abs() < 1e-5 * want_td.max(1.0),
-        "n {n_step}: td {td} vs {want_td}"
-    );
+    assert_close((loss, td), (want_loss, want_td));
 }
 
 #[test]
@@ -306,14 +311,7 @@ fn a_group_fits_the_mean_of_its_values_to_the_mean_of_its_targets() {
         .sum::<f64>()
         / count;
     let want_td = mixed.values().map(|m| (m.0 - m.1).abs()).sum::<f64>() / count;
-    assert!(
-        (loss - want_loss).abs() < 1e-5 * want_loss.max(1.0),
-        "{loss} vs {want_loss}"
-    );
-    assert!(
-        (td - want_td).abs() < 1e-5 * want_td.max(1.0),
-        "{td} vs {want_td}"
-    );
+    assert_close((loss, td), (want_loss, want_td));
     // It is not the independent loss.
     let alone = double_dqn_loss(&online, &target, &batch, &DqnParams { group: 1, ..p }).unwrap();
     assert!((f64::try_from(&alone.0).unwrap() - loss).abs() > 1e-4);
@@ -385,14 +383,7 @@ fn qmix_fits_the_mixed_values_to_the_mixed_bootstrap_of_the_target_mixer() {
     }
     let count = by_step.len() as f64;
     let (want_loss, want_td) = (want_loss / count, want_td / count);
-    assert!(
-        (loss - want_loss).abs() < 1e-5 * want_loss.max(1.0),
-        "{loss} vs {want_loss}"
-    );
-    assert!(
-        (td - want_td).abs() < 1e-5 * want_td.max(1.0),
-        "{td} vs {want_td}"
-    );
+    assert_close((loss, td), (want_loss, want_td));
     // Mixers for another group size are refused.
     let p3 = DqnParams { group: 4, ..p };
     assert!(qmix_loss(&online, &target, (&mixer, &target_mixer), &batch, &p3).is_err());
