@@ -65,6 +65,47 @@ fn paired_windows(t: usize, seed: u64) -> Windows {
     w
 }
 
+/// Two samples of two agents ([`paired_windows`]), random observations, two networks and the
+/// loss's parameters for groups of two, all from `seed`.
+struct Paired {
+    burn_in: usize,
+    train: usize,
+    n: usize,
+    t: usize,
+    graphs: Vec<LocalGraph>,
+    w: Windows,
+    online: QNet,
+    target: QNet,
+    p: DqnParams,
+    batch: SequenceBatch,
+}
+
+fn paired(seed: u64) -> Paired {
+    let (burn_in, train, n) = (2, 6, 3);
+    let t = burn_in + train + n;
+    let graphs = graphs(4 * t, seed);
+    let w = paired_windows(t, seed);
+    let batch = sequence_batch(&w, &graphs, burn_in, train);
+    Paired {
+        burn_in,
+        train,
+        n,
+        t,
+        online: QNet::new(config(), 1 + seed as i64),
+        target: QNet::new(config(), 2 + seed as i64),
+        p: DqnParams {
+            gamma: 0.9,
+            n_step: n,
+            huber_delta: 0.3,
+            group: 2,
+            negative_td_weight: 1.0,
+        },
+        graphs,
+        w,
+        batch,
+    }
+}
+
 fn sequence_batch(
     w: &Windows,
     graphs: &[LocalGraph],
@@ -278,20 +319,17 @@ fn hysteretic_learners_weight_the_steps_whose_target_is_below_their_value() {
 #[test]
 fn a_group_fits_the_mean_of_its_values_to_the_mean_of_its_targets() {
     tch::set_num_threads(1);
-    let (burn_in, train, n) = (2, 6, 3);
-    let t = burn_in + train + n;
-    let graphs = graphs(4 * t, 7);
-    let w = paired_windows(t, 7);
-    let online = QNet::new(config(), 8);
-    let target = QNet::new(config(), 9);
-    let p = DqnParams {
-        gamma: 0.9,
-        n_step: n,
-        huber_delta: 0.3,
-        group: 2,
-        negative_td_weight: 1.0,
-    };
-    let batch = sequence_batch(&w, &graphs, burn_in, train);
+    let Paired {
+        burn_in,
+        train,
+        graphs,
+        w,
+        online,
+        target,
+        p,
+        batch,
+        ..
+    } = paired(7);
     let (loss, td) = double_dqn_loss(&online, &target, &batch, &p).unwrap();
     let loss = f64::try_from(&loss).unwrap();
     let terms = naive_terms(&online, &target, &w, &graphs, burn_in, train, &p);
@@ -323,12 +361,18 @@ fn a_group_fits_the_mean_of_its_values_to_the_mean_of_its_targets() {
 #[test]
 fn qmix_fits_the_mixed_values_to_the_mixed_bootstrap_of_the_target_mixer() {
     tch::set_num_threads(1);
-    let (burn_in, train, n) = (2, 6, 3);
-    let t = burn_in + train + n;
-    let graphs = graphs(4 * t, 11);
-    let w = paired_windows(t, 11);
-    let online = QNet::new(config(), 12);
-    let target = QNet::new(config(), 13);
+    let Paired {
+        burn_in,
+        train,
+        n,
+        t,
+        graphs,
+        w,
+        online,
+        target,
+        p,
+        batch,
+    } = paired(11);
     let features = config().node_features;
     let mixer_config = MixerConfig {
         agents: 2,
@@ -337,14 +381,6 @@ fn qmix_fits_the_mixed_values_to_the_mixed_bootstrap_of_the_target_mixer() {
     };
     let mixer = Mixer::try_new(mixer_config.clone(), 14).unwrap();
     let target_mixer = Mixer::try_new(mixer_config, 15).unwrap();
-    let p = DqnParams {
-        gamma: 0.9,
-        n_step: n,
-        huber_delta: 0.3,
-        group: 2,
-        negative_td_weight: 1.0,
-    };
-    let batch = sequence_batch(&w, &graphs, burn_in, train);
     let (loss, td) = qmix_loss(&online, &target, (&mixer, &target_mixer), &batch, &p).unwrap();
     assert!(loss.requires_grad());
     let loss = f64::try_from(&loss).unwrap();
