@@ -56,6 +56,18 @@ pub enum Mode {
     Client,
 }
 
+/// Which of two peers that learn of each other by gossip opens the link between them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Autoconnect {
+    /// Only the one with the greater Zenoh id. Both dialling gives one session two links, and
+    /// when the lease expires on one side only, Zenoh can leave that session split for good: one
+    /// direction's declarations lost, its data never routed again (eclipse-zenoh/zenoh#2806).
+    #[default]
+    GreaterZid,
+    /// Both (Zenoh's default): for networks where only one side can reach the other.
+    Always,
+}
+
 /// How a process joins the swarm's Zenoh network.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BusConfig {
@@ -70,6 +82,8 @@ pub struct BusConfig {
     pub lease_ms: u64,
     /// Multicast scouting. Off by default: tests and multi-swarm hosts must not join strangers.
     pub multicast_scouting: bool,
+    /// Who opens a link between two peers found by gossip.
+    pub autoconnect: Autoconnect,
 }
 
 impl Default for BusConfig {
@@ -80,6 +94,7 @@ impl Default for BusConfig {
             listen: vec!["tcp/127.0.0.1:0".to_owned()],
             lease_ms: 1000,
             multicast_scouting: false,
+            autoconnect: Autoconnect::default(),
         }
     }
 }
@@ -107,6 +122,14 @@ impl BusConfig {
         set(
             "scouting/multicast/enabled",
             self.multicast_scouting.to_string(),
+        )?;
+        let to_peer = match self.autoconnect {
+            Autoconnect::GreaterZid => "greater-zid",
+            Autoconnect::Always => "always",
+        };
+        set(
+            "scouting/gossip/autoconnect_strategy",
+            format!("{{ peer: {{ to_router: \"always\", to_peer: \"{to_peer}\" }} }}"),
         )?;
         set("transport/link/tx/lease", self.lease_ms.to_string())?;
         // Zenoh sends keep-alives lease/keep_alive times per lease; 4 is its default ratio.
@@ -418,6 +441,10 @@ pub struct BusArgs {
     /// Enable multicast scouting (off: only the given endpoints and gossip are used).
     #[arg(long)]
     pub multicast_scouting: bool,
+    /// Which of two peers found by gossip opens the link between them: greater-zid (only one,
+    /// which keeps Zenoh from splitting a session) or always (both; when only one can reach the other).
+    #[arg(long, value_enum, default_value_t = Autoconnect::GreaterZid)]
+    pub autoconnect: Autoconnect,
 }
 
 impl BusArgs {
@@ -437,6 +464,7 @@ impl BusArgs {
             },
             lease_ms: self.lease_ms,
             multicast_scouting: self.multicast_scouting,
+            autoconnect: self.autoconnect,
         }
     }
 
@@ -457,6 +485,9 @@ impl BusArgs {
         if self.multicast_scouting {
             args.push("--multicast-scouting".to_owned());
         }
+        if let Some(value) = clap::ValueEnum::to_possible_value(&self.autoconnect) {
+            args.extend(["--autoconnect".to_owned(), value.get_name().to_owned()]);
+        }
         args
     }
 }
@@ -474,4 +505,48 @@ pub fn init_logging() {
         )
         .with_writer(std::io::stderr)
         .init();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn strategy(autoconnect: Autoconnect) -> String {
+        let config = BusConfig {
+            autoconnect,
+            ..BusConfig::default()
+        };
+        config
+            .to_zenoh()
+            .and_then(|c| {
+                c.get_json("scouting/gossip/autoconnect_strategy")
+                    .map_err(zenoh_err)
+            })
+            .unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn only_the_greater_zid_dials_a_gossiped_peer_unless_told_otherwise() {
+        assert!(strategy(Autoconnect::default()).contains("greater-zid"));
+        assert!(!strategy(Autoconnect::Always).contains("greater-zid"));
+    }
+
+    #[test]
+    fn the_flags_given_to_a_child_mean_what_they_meant_to_the_parent() {
+        use clap::Parser;
+        #[derive(Parser)]
+        struct Cli {
+            #[command(flatten)]
+            bus: BusArgs,
+        }
+        for flags in [
+            &["x"][..],
+            &["x", "--autoconnect", "always", "--lease-ms", "300"],
+        ] {
+            let parent = Cli::parse_from(flags).bus;
+            let child_flags = std::iter::once("x".to_owned()).chain(parent.to_args());
+            let child = Cli::parse_from(child_flags).bus;
+            assert_eq!(child.config(), parent.config());
+        }
+    }
 }

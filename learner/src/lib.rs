@@ -2,10 +2,11 @@
 //! Zenoh, trains the shared Q-network by independent Q-learning (double DQN, n-step returns,
 //! target network) on sequences replayed with burn-in, pushes the weights back, and checkpoints.
 //!
-//! [`replay`] and [`schedule`] are pure; [`node`] wires them and the Q-network to Zenoh and the
+//! [`replay`], [`schedule`] and [`streams`] are pure; [`node`] wires them and the Q-network to Zenoh and the
 //! run directory.
 
 pub mod batch;
 pub mod node;
 pub mod replay;
 pub mod schedule;
+pub mod streams;

@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use swarmbridge_bus::Bus;
 use swarmbridge_dashboard::{Dashboard, tags};
 use swarmbridge_protocol::keys::Keys;
-use swarmbridge_protocol::learning::{Pace, TransitionBatch, Weights};
+use swarmbridge_protocol::learning::{Pace, Progress, TransitionBatch, Weights};
 use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::swarm::{Control, Report};
 use swarmbridge_qnet::checkpoint::{self, CheckpointState};
@@ -22,6 +22,7 @@ use swarmbridge_task::{Mixing, TimeLimit};
 
 use crate::replay::{Replay, Shape};
 use crate::schedule::{self, Counters};
+use crate::streams::Streams;
 
 /// The checkpoint directory inside a run directory.
 pub const CHECKPOINT_DIR: &str = "checkpoint";
@@ -31,6 +32,13 @@ const DASHBOARD_EVERY: Duration = Duration::from_secs(2);
 
 /// How often the learner repeats an unchanged pace (the select below wakes at least every 200 ms).
 const PACE_REPEAT: Duration = Duration::from_millis(500);
+
+/// An agent whose transitions stop this long while the others' arrive is warned about ...
+const STREAM_QUIET: Duration = Duration::from_secs(10);
+/// ... and this long ends the training: its data would be missing from the rest of the run.
+const STREAM_LOST: Duration = Duration::from_secs(60);
+/// "The others' arrive": one was heard within this.
+const STREAM_FRESH: Duration = Duration::from_secs(2);
 
 /// Per-agent transition accounting: what it says it sent against what arrived.
 #[derive(Debug, Default, Clone, Copy)]
@@ -54,9 +62,19 @@ struct Accounting {
 impl Accounting {
     fn record(&mut self, batch: &TransitionBatch) {
         let n = batch.items.len() as u64;
-        let s = self.senders.entry(batch.agent).or_insert(Sender {
-            baseline: batch.sent_total - n,
-            ..Sender::default()
+        let s = self.senders.entry(batch.agent).or_insert_with(|| {
+            let baseline = batch.sent_total.saturating_sub(n);
+            if baseline > 0 {
+                tracing::warn!(
+                    agent = batch.agent,
+                    unheard = baseline,
+                    "the first transitions heard from this agent follow others never received"
+                );
+            }
+            Sender {
+                baseline,
+                ..Sender::default()
+            }
         });
         s.latest = s.latest.max(batch.sent_total);
         s.received += n;
@@ -173,9 +191,11 @@ pub async fn run(
         .await?;
     let mut reports = bus.subscribe::<Report>(&keys.report()).await?;
     let mut control = bus.subscribe::<Control>(&keys.control()).await?;
+    let mut progress = bus.subscribe::<Progress>(&keys.progress()).await?;
     let _token = bus.token(&keys.alive_learner()).await?;
 
     let session_start = Instant::now();
+    let mut streams = Streams::new(experiment.task.agents, session_start);
     let wall_before = state.wall_clock_s;
     let env_before = state.env_steps;
     let received_before = state.transitions_received;
@@ -187,6 +207,8 @@ pub async fn run(
     let mut td_sum = 0.0;
     let mut loss_count = 0u32;
     let mut paced_to = 0u64;
+    // What a held world last said it simulated, this session.
+    let mut world_simulated = 0u64;
     let mut last_pace = Instant::now();
 
     let push = |bus: &Bus, trainer: &Trainer, state: &mut CheckpointState| {
@@ -220,7 +242,10 @@ pub async fn run(
     let stop = loop {
         // Everything that arrived, before deciding what to do.
         while let Some((key, batch)) = transitions.try_recv() {
-            take_batch(&key, &batch, &mut replay, &mut accounting);
+            take_batch(&key, &batch, &mut replay, &mut accounting, &mut streams);
+        }
+        while let Some((_, p)) = progress.try_recv() {
+            world_simulated = world_simulated.max(p.env_steps);
         }
         let mut world_done = false;
         while let Some((_, report)) = reports.try_recv() {
@@ -230,7 +255,8 @@ pub async fn run(
             break "the world finished every episode";
         }
         state.transitions_received = received_before + accounting.received();
-        state.env_steps = env_before + accounting.received() / agents;
+        state.env_steps = env_before
+            + schedule::session_env_steps(accounting.received(), agents, world_simulated);
         state.wall_clock_s = wall_before + session_start.elapsed().as_secs_f64();
         let counters = Counters {
             env_steps: state.env_steps,
@@ -291,8 +317,29 @@ pub async fn run(
                 received = accounting.received(),
                 dropped = accounting.dropped(),
                 refused = accounting.refused,
+                paced_to,
+                world_simulated,
                 "progress"
             );
+            let quiet = streams.quiet(Instant::now(), STREAM_QUIET, STREAM_FRESH);
+            for &(agent, quiet_for) in &quiet {
+                tracing::warn!(
+                    agent,
+                    ?quiet_for,
+                    "no transitions from this agent while the others' arrive: its link to the \
+                     learner may be broken"
+                );
+            }
+            if let Some(&(agent, quiet_for)) = quiet.iter().find(|(_, d)| *d >= STREAM_LOST) {
+                state.wall_clock_s = wall_before + session_start.elapsed().as_secs_f64();
+                checkpoint::save(&checkpoint_dir, &trainer, &state)?;
+                anyhow::bail!(
+                    "agent {agent} has sent no transitions for {quiet_for:?} while the others have: \
+                     its link to the learner is broken, and the rest of the run would miss its \
+                     data. The checkpoint is written: continue with --resume {}",
+                    run_dir.display()
+                );
+            }
             last_log = Instant::now();
         }
         if schedule::train_due(l, &counters) {
@@ -326,7 +373,7 @@ pub async fn run(
         }
         tokio::select! {
             batch = transitions.recv() => match batch {
-                Some((key, batch)) => take_batch(&key, &batch, &mut replay, &mut accounting),
+                Some((key, batch)) => take_batch(&key, &batch, &mut replay, &mut accounting, &mut streams),
                 None => break "the Zenoh session closed",
             },
             report = reports.recv() => match report {
@@ -340,6 +387,7 @@ pub async fn run(
                     break "the launcher said stop";
                 }
             }
+            Some((_, p)) = progress.recv() => world_simulated = world_simulated.max(p.env_steps),
             () = tokio::time::sleep(Duration::from_millis(200)) => {}
         }
     };
@@ -365,12 +413,14 @@ fn take_batch(
     batch: &TransitionBatch,
     replay: &mut Replay,
     accounting: &mut Accounting,
+    streams: &mut Streams,
 ) {
     if Keys::trailing_agent(key) != Some(batch.agent) {
         tracing::warn!(%key, agent = batch.agent, "transitions under another agent's key; dropped");
         return;
     }
     accounting.record(batch);
+    streams.heard(usize::from(batch.agent), Instant::now());
     for t in &batch.items {
         if let Err(why) = replay.push(batch.agent, t) {
             accounting.refused += 1;

@@ -6,13 +6,21 @@ use swarmbridge_task::LearningConfig;
 /// The learner's counters.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Counters {
-    /// Environment steps: transitions received divided by the number of agents (each
-    /// environment step yields one transition per agent), plus those of earlier sessions.
+    /// Environment steps, all sessions: see [`session_env_steps`] for this session's.
     pub env_steps: u64,
     /// Gradient steps taken (all sessions).
     pub gradient_steps: u64,
     /// Sequences the replay can sample from (transitions in complete episodes).
     pub replay_len: usize,
+}
+
+/// This session's environment steps: the transitions received divided by the number of agents
+/// (each environment step yields one transition per agent), or what a held world last said it
+/// simulated, whichever is more. Transitions can be lost on the way; the world's count cannot,
+/// and a learner that counted fewer steps than the world ran would wait for data the world,
+/// held by that learner's pace, never sends.
+pub fn session_env_steps(transitions_received: u64, agents: u64, world_simulated: u64) -> u64 {
+    (transitions_received / agents.max(1)).max(world_simulated)
 }
 
 /// After a gradient step, what else is due.
@@ -133,6 +141,34 @@ mod tests {
             ..config
         };
         assert_eq!(env_step_allowance(&unpaced, &c, 64), None);
+    }
+
+    #[test]
+    fn lost_transitions_do_not_hold_a_world_that_says_how_far_it_ran() {
+        let config = LearningConfig {
+            pace_lead: 32,
+            ..LearningConfig::default()
+        };
+        let (agents, world) = (3, 10_000);
+        // The transitions of 800 of the world's steps never arrived (more than the lead of 320).
+        let received = (world - 800) * agents;
+        assert_eq!(session_env_steps(received, agents, 0), 9_200);
+        let caught_up = |env_steps| Counters {
+            env_steps,
+            gradient_steps: config.gradient_steps_due(env_steps),
+            replay_len: 10_000,
+        };
+        // Counting only what arrived, a learner that has caught up holds the world where it is,
+        // and the world can send nothing more: both wait for good.
+        let alone = env_step_allowance(&config, &caught_up(9_200), 64).unwrap();
+        assert!(alone <= world, "{alone}");
+        // With the held world's word it trains on and lets the world go on.
+        let env_steps = session_env_steps(received, agents, world);
+        assert_eq!(env_steps, world);
+        let told = env_step_allowance(&config, &caught_up(env_steps), 64).unwrap();
+        assert!(told > world, "{told}");
+        // The world's word can be older than the transitions since: then they count.
+        assert_eq!(session_env_steps(30_300, agents, world), 10_100);
     }
 
     #[test]

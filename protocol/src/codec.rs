@@ -39,6 +39,7 @@ pub enum MessageKind {
     Report = 6,
     Control = 7,
     Pace = 8,
+    Progress = 9,
     /// Only for the codec's own tests and for tools that probe a key.
     Probe = 255,
 }

@@ -14,10 +14,12 @@
 //! | `sb/<run>/learner/agent/<i>` | [`TransitionBatch`](crate::learning::TransitionBatch) | agent i → learner |
 //! | `sb/<run>/weights` | [`Weights`](crate::learning::Weights) | learner → every agent |
 //! | `sb/<run>/pace` | [`Pace`](crate::learning::Pace) | learner → world |
+//! | `sb/<run>/progress` | [`Progress`](crate::learning::Progress) | world → learner |
 //! | `sb/<run>/alive/world`, `sb/<run>/alive/agent/<i>`, `sb/<run>/alive/learner` | liveliness tokens | each process |
 //!
 //! Subscriptions: agent i listens on `sb/<run>/agent/<i>/world` and `sb/<run>/agent/<i>/peer/*`;
-//! the world on `sb/<run>/world/**`; the learner on `sb/<run>/learner/**` and `sb/<run>/report`;
+//! the world on `sb/<run>/world/**`; the learner on `sb/<run>/learner/**`, `sb/<run>/report` and
+//! `sb/<run>/progress`;
 //! every agent on `sb/<run>/weights`; the world on `sb/<run>/pace` and `sb/<run>/alive/learner`;
 //! every process on `sb/<run>/control`.
 
@@ -94,6 +96,10 @@ impl Keys {
     /// How far the learner lets the world run ahead.
     pub fn pace(&self) -> String {
         format!("{}/pace", self.prefix)
+    }
+    /// How far a held world has run, for its learner.
+    pub fn progress(&self) -> String {
+        format!("{}/progress", self.prefix)
     }
     /// The learner's liveliness token.
     pub fn alive_learner(&self) -> String {

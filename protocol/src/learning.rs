@@ -1,7 +1,8 @@
 //! Messages between the agents and the learner (keys in [`crate::keys`]).
 //!
 //! Agents send what they lived through, one [`Transition`] per (arena, decision step), batched per
-//! flush; the learner sends [`Weights`] back, and tells the world its [`Pace`]. Transitions carry the observation as the flat padded
+//! flush; the learner sends [`Weights`] back, and tells the world its [`Pace`]; a world the pace
+//! holds tells the learner its [`Progress`]. Transitions carry the observation as the flat padded
 //! arrays of the task's observation layout, so the learner needs no knowledge of how they were
 //! built, only their sizes (which it checks against its own layout).
 //!
@@ -78,6 +79,24 @@ pub struct Pace {
 
 impl Message for Pace {
     const KIND: MessageKind = MessageKind::Pace;
+    const MAX_BYTES: usize = 64;
+    fn validate(&self) -> Result<(), Invalid> {
+        Ok(())
+    }
+}
+
+/// World → learner, while the learner's [`Pace`] holds the world: the decision steps it has
+/// simulated. Transitions lost on the way (Zenoh drops what it cannot send, and a learner frozen
+/// beyond its transport lease hears nothing meanwhile) would otherwise leave the learner counting
+/// fewer environment steps than the world ran, waiting for data the held world cannot send.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Progress {
+    /// Decision steps summed over the arenas, counted from the world's start (as in [`Pace`]).
+    pub env_steps: u64,
+}
+
+impl Message for Progress {
+    const KIND: MessageKind = MessageKind::Progress;
     const MAX_BYTES: usize = 64;
     fn validate(&self) -> Result<(), Invalid> {
         Ok(())
@@ -172,6 +191,15 @@ mod tests {
         assert_eq!(decode::<Weights>(&encode(&w).unwrap()).unwrap(), w);
         let pace = Pace { env_steps: 12_345 };
         assert_eq!(decode::<Pace>(&encode(&pace).unwrap()).unwrap(), pace);
+        let progress = Progress { env_steps: 54_321 };
+        assert_eq!(
+            decode::<Progress>(&encode(&progress).unwrap()).unwrap(),
+            progress
+        );
+        assert!(
+            decode::<Pace>(&encode(&progress).unwrap()).is_err(),
+            "kinds differ"
+        );
     }
 
     #[test]

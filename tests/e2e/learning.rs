@@ -1,6 +1,6 @@
 //! Learning through the real processes: `swarmbridge train` spawns a world, three agents and a
 //! learner over loopback Zenoh; the learner trains on what the agents send, pushes weights they
-//! act with, checkpoints, and resumes after being killed.
+//! act with, checkpoints, resumes after being killed, and survives being frozen.
 
 #![allow(clippy::unwrap_used)]
 
@@ -184,6 +184,82 @@ fn learner_pid(run: &Path) -> Option<u32> {
         .ok()
 }
 
+/// Waits for a checkpoint of at least `gradient_steps`; returns its gradient steps.
+fn checkpoint_after(run: &Path, gradient_steps: u64) -> u64 {
+    let deadline = Instant::now() + Duration::from_secs(300);
+    loop {
+        assert!(Instant::now() < deadline, "no checkpoint in time");
+        if let Ok(text) = std::fs::read_to_string(run.join("checkpoint/state.json"))
+            && let Ok(v) = serde_json::from_str::<serde_json::Value>(&text)
+            && let Some(steps) = v["gradient_steps"].as_u64()
+            && steps >= gradient_steps
+        {
+            return steps;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// Sends `signal` (`-KILL`, `-STOP`, …) to the learner of the training in `run`.
+fn signal_learner(run: &Path, signal: &str) {
+    let pid = learner_pid(run).expect("the learner is running");
+    assert!(
+        Command::new("kill")
+            .args([signal, &pid.to_string()])
+            .status()
+            .unwrap()
+            .success(),
+        "kill {signal} {pid}"
+    );
+}
+
+/// A learner frozen (SIGSTOP) for six leases: the other processes drop it, the world runs on
+/// unpaced meanwhile and the transitions of those steps are lost. Thawed, the learner must still
+/// take the training to its end. Counting only the transitions that reached it, it would wait
+/// for steps the world had run but whose data never came, while its own pace held the world:
+/// both waited for good. It counts what the held world says it ran as well.
+#[test]
+fn a_learner_frozen_beyond_its_lease_still_finishes_the_training() {
+    let scratch = Scratch::new("frozen-learner");
+    let file = scratch.experiment("e", &experiment_with(6_000, 100, ""));
+    let run = scratch.0.join("run");
+    let mut training = train(&file, &run, "0")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    checkpoint_after(&run, 100);
+    signal_learner(&run, "-STOP");
+    std::thread::sleep(Duration::from_secs(3));
+    signal_learner(&run, "-CONT");
+
+    let deadline = Instant::now() + Duration::from_secs(600);
+    let status = loop {
+        if let Some(status) = training.try_wait().unwrap() {
+            break status;
+        }
+        if Instant::now() > deadline {
+            let _ = training.kill();
+            panic!(
+                "the training never finished after the thaw\n{}",
+                std::fs::read_to_string(run.join("logs/learner.log")).unwrap_or_default()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    let learner_log = std::fs::read_to_string(run.join("logs/learner.log")).unwrap_or_default();
+    assert!(status.success(), "{learner_log}");
+    assert!(
+        state(&run)["env_steps"].as_u64().unwrap() >= 6_000,
+        "{learner_log}"
+    );
+    let dropped = scalars(&run, "transitions/dropped");
+    assert!(
+        dropped.last().is_some_and(|&(_, d)| d > 0.0),
+        "the freeze lost no transitions, so this tested nothing: {dropped:?}"
+    );
+}
+
 #[test]
 fn a_killed_learner_resumes_from_its_last_checkpoint() {
     killed_learner_resumes("resume", "");
@@ -191,13 +267,7 @@ fn a_killed_learner_resumes_from_its_last_checkpoint() {
 
 /// The same with QMIX: the resumed learner continues with the checkpoint's mixer (it refuses to
 /// start without one).
-///
-/// Ignored: one of its first two runs (on a machine running three trainings beside it) hung after
-/// the resume: the learner had taken every gradient step due and waited for data, the world sent
-/// no more decision steps, and nobody timed out; the cause is not found yet (docs/RESULTS.md,
-/// session 8). `cargo test -p swarmbridge-e2e --test learning -- --ignored` runs it.
 #[test]
-#[ignore = "hung once after the resume, cause not found (docs/RESULTS.md, session 8)"]
 fn a_killed_qmix_learner_resumes_with_its_mixer() {
     killed_learner_resumes("resume-qmix", "mixing = \"qmix\"\nmixer_embed = 8\n");
 }
@@ -213,25 +283,8 @@ fn killed_learner_resumes(name: &str, learning: &str) {
         .unwrap();
 
     // Wait for a second checkpoint, then kill the learner.
-    let deadline = Instant::now() + Duration::from_secs(300);
-    let checkpointed = loop {
-        assert!(Instant::now() < deadline, "no checkpoint in time");
-        if let Ok(text) = std::fs::read_to_string(run.join("checkpoint/state.json"))
-            && let Ok(v) = serde_json::from_str::<serde_json::Value>(&text)
-            && v["gradient_steps"].as_u64().unwrap_or(0) >= 200
-        {
-            break v["gradient_steps"].as_u64().unwrap();
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    };
-    let pid = learner_pid(&run).expect("the learner is running");
-    assert!(
-        Command::new("kill")
-            .args(["-KILL", &pid.to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
+    let checkpointed = checkpoint_after(&run, 200);
+    signal_learner(&run, "-KILL");
     let status = training.wait().unwrap();
     assert!(
         !status.success(),

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use swarmbridge_bus::Bus;
 use swarmbridge_protocol::keys::Keys;
-use swarmbridge_protocol::learning::Pace;
+use swarmbridge_protocol::learning::{Pace, Progress};
 use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::swarm::{AgentToWorld, ArenaEvent, Control, Report, WorldToAgent};
 use swarmbridge_task::arena::Arena;
@@ -20,6 +20,10 @@ use crate::runner::{ArenaRunner, advance_lockstep};
 
 /// How long the world waits for every agent to appear before giving up.
 const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
+/// A world held by its learner's pace this long says so in its log (and again after as long).
+const HELD_LONG: Duration = Duration::from_secs(10);
+/// How often a held world repeats its unchanged progress to the learner.
+const PROGRESS_REPEAT: Duration = Duration::from_millis(500);
 
 /// Where and how often the world records its arenas (DESIGN §6, `docs/recording.md`).
 #[derive(Debug, Clone)]
@@ -133,6 +137,10 @@ pub async fn run(
     // While the world waits on an agent: since when it has heard nothing from it.
     let mut awaiting_since: Vec<Option<Instant>> = vec![None; n];
     let mut silent = vec![false; n];
+    let mut held_since: Option<Instant> = None;
+    let mut last_held_log = Instant::now();
+    // The progress last told to the learner while held, and when.
+    let mut held_told: Option<(u64, Instant)> = None;
 
     let realtime = experiment.run.clock == Clock::Realtime;
     let mut ticker = tokio::time::interval(Duration::from_secs_f64(
@@ -166,6 +174,31 @@ pub async fn run(
         }
         if runners.iter().all(ArenaRunner::finished) {
             break;
+        }
+        let simulated: u64 = runners.iter().map(ArenaRunner::decision_steps).sum();
+        if allowance.is_some_and(|a| simulated >= a) {
+            // Said again while held: a progress lost under congestion must not hold us for good.
+            if held_told
+                .is_none_or(|(steps, at)| steps != simulated || at.elapsed() >= PROGRESS_REPEAT)
+            {
+                bus.put(
+                    &keys.progress(),
+                    &Progress {
+                        env_steps: simulated,
+                    },
+                )
+                .await?;
+                held_told = Some((simulated, Instant::now()));
+            }
+            // Held most of the time in a training whose learner sets the pace: only a long hold
+            // is news.
+            let since = *held_since.get_or_insert_with(Instant::now);
+            if since.elapsed() >= HELD_LONG && last_held_log.elapsed() >= HELD_LONG {
+                tracing::warn!(simulated, ?allowance, held_for = ?since.elapsed(), "held by the learner's pace");
+                last_held_log = Instant::now();
+            }
+        } else {
+            held_since = None;
         }
         // In real time nothing waits for replies, so nothing times out.
         let wait_until = if realtime {
@@ -231,6 +264,9 @@ pub async fn run(
     let steps: u64 = runners.iter().map(ArenaRunner::decision_steps).sum();
     let rate = steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
     tracing::info!(decision_steps = steps, rate, "every episode has run");
+    // Before `Done`, so that a learner counts every step even if their transitions were lost.
+    bus.put(&keys.progress(), &Progress { env_steps: steps })
+        .await?;
     bus.put(
         &keys.report(),
         &Report::Done {
