@@ -119,8 +119,9 @@ pub async fn run(
         embed: l.mixer_embed,
     });
     let (mut trainer, mut state) = if resume {
-        let state = checkpoint::load_state(&checkpoint_dir)
+        let mut state = checkpoint::load_state(&checkpoint_dir)
             .with_context(|| format!("resuming from {}", checkpoint_dir.display()))?;
+        state.sessions += 1;
         let online = checkpoint::load_online(&checkpoint_dir, &config)?;
         let target = checkpoint::load_target(&checkpoint_dir, &config)?;
         let trainer = Trainer::try_from_nets(online, target, l.learning_rate)?;
@@ -138,6 +139,7 @@ pub async fn run(
         tracing::info!(
             gradient_steps = state.gradient_steps,
             env_steps = state.env_steps,
+            session = state.sessions,
             "resumed from the checkpoint"
         );
         (trainer, state)
@@ -153,6 +155,7 @@ pub async fn run(
             transitions_received: 0,
             wall_clock_s: 0.0,
             mixer: mixer_config.clone(),
+            sessions: 1,
         };
         let trainer = Trainer::try_new(config.clone(), l.seed as i64, l.learning_rate)?;
         let trainer = match mixer_config {

@@ -56,6 +56,14 @@ pub struct CheckpointState {
     /// The mixer's sizes, if the run trains with QMIX (absent in every other checkpoint).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mixer: Option<MixerConfig>,
+    /// Sessions of the training so far, this one included (1 in checkpoints from before the
+    /// field: they had one at least). A resumed session's episodes start past the earlier ones'.
+    #[serde(default = "one_session")]
+    pub sessions: u64,
+}
+
+fn one_session() -> u64 {
+    1
 }
 
 fn io(path: &Path, e: &std::io::Error) -> QNetError {

@@ -199,6 +199,7 @@ fn a_trainer_with_a_mixer_trains_it_syncs_it_and_checkpoints_it() {
         transitions_received: 0,
         wall_clock_s: 0.0,
         mixer: None,
+        sessions: 1,
     };
     checkpoint::save(&dir, &trainer, &state).unwrap();
     assert_eq!(

@@ -74,6 +74,9 @@ pub struct RunConfig {
     pub reply_timeout_ms: u64,
     /// Real time only: simulated seconds per wall-clock second (1 = real time).
     pub realtime_speed: f64,
+    /// Where each arena's episodes start in its stream of episode seeds: a resumed training's
+    /// world starts past its earlier sessions' (see [`Experiment::session_first_episode`]).
+    pub first_episode: usize,
 }
 
 impl Default for RunConfig {
@@ -85,6 +88,7 @@ impl Default for RunConfig {
             clock: Clock::Lockstep,
             reply_timeout_ms: 2000,
             realtime_speed: 1.0,
+            first_episode: 0,
         }
     }
 }
@@ -223,6 +227,20 @@ impl Experiment {
         if self.run.episodes == 0 {
             return Err(out("run.episodes", "0".to_owned(), "> 0"));
         }
+        if self.episodes_of_arena(0) > SESSION_EPISODES {
+            return Err(out(
+                "run.episodes",
+                self.run.episodes.to_string(),
+                "at most 2^24 per arena",
+            ));
+        }
+        if self.run.first_episode + SESSION_EPISODES > 1 << 32 {
+            return Err(out(
+                "run.first_episode",
+                self.run.first_episode.to_string(),
+                "at most 2^32 - 2^24",
+            ));
+        }
         self.learning
             .validate()
             .map_err(|(name, value, bound)| out(name, value, bound))?;
@@ -256,12 +274,22 @@ impl Experiment {
         splitmix(self.run.seed ^ splitmix(((arena as u64) << 32) | episode as u64))
     }
 
+    /// The first episode of session `session` (0, 1, …) of a training: sessions are
+    /// [`SESSION_EPISODES`] apart in every arena's stream of episodes, so a resumed training
+    /// meets new episodes instead of its first session's again.
+    pub fn session_first_episode(session: u64) -> usize {
+        usize::try_from(session).map_or(usize::MAX, |s| s.saturating_mul(SESSION_EPISODES))
+    }
+
     /// How many episodes arena `arena` runs: the total spread as evenly as possible.
     pub fn episodes_of_arena(&self, arena: usize) -> usize {
         let (n, k) = (self.run.episodes, self.run.arenas);
         n / k + usize::from(arena < n % k)
     }
 }
+
+/// Episodes an arena may run in one session (2^24; the stream of an arena holds 2^32).
+pub const SESSION_EPISODES: usize = 1 << 24;
 
 fn splitmix(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -281,6 +309,23 @@ mod tests {
         e.run.arenas = 4;
         let per: Vec<usize> = (0..4).map(|a| e.episodes_of_arena(a)).collect();
         assert_eq!(per, [3, 3, 2, 2]);
+    }
+
+    #[test]
+    fn sessions_of_a_training_meet_different_episodes() {
+        let mut e = Experiment::default();
+        e.run.episodes = 1_000_000;
+        e.run.arenas = 64;
+        e.validate().unwrap();
+        let per_arena = e.episodes_of_arena(0);
+        for session in [1, 2, 255] {
+            let first = Experiment::session_first_episode(session);
+            assert!(first >= Experiment::session_first_episode(session - 1) + per_arena);
+            e.run.first_episode = first;
+            e.validate().unwrap();
+        }
+        e.run.first_episode = Experiment::session_first_episode(256);
+        assert!(e.validate().is_err(), "past the arena's stream");
     }
 
     #[test]

@@ -313,8 +313,15 @@ fn killed_learner_resumes(name: &str, learning: &str) {
     );
     assert!(
         learner_log.contains("resumed from the checkpoint")
-            && learner_log.contains(&format!("gradient_steps={at_kill}")),
+            && learner_log.contains(&format!("gradient_steps={at_kill}"))
+            && learner_log.contains("session=2"),
         "{learner_log}"
+    );
+    // The second session meets new episodes, not the first session's again.
+    let world_log = std::fs::read_to_string(run.join("logs/world.log")).unwrap_or_default();
+    assert!(
+        world_log.contains(&format!("first_episode={}", 1 << 24)),
+        "{world_log}"
     );
     let s = state(&run);
     assert!(s["env_steps"].as_u64().unwrap() >= 8_000, "{s}");

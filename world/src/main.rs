@@ -20,6 +20,10 @@ struct Args {
     /// Override the experiment's number of episodes.
     #[arg(long)]
     episodes: Option<usize>,
+    /// Override where the arenas' episodes start in their seed streams (`run.first_episode`;
+    /// a resumed training's launcher passes its session's).
+    #[arg(long)]
+    first_episode: Option<usize>,
     /// Record every arena to this file (JSON lines, docs/recording.md).
     #[arg(long, value_name = "FILE")]
     record: Option<PathBuf>,
@@ -38,8 +42,15 @@ async fn main() -> Result<()> {
     let mut experiment = Experiment::load_or_default(args.experiment.as_deref())?;
     if let Some(episodes) = args.episodes {
         experiment.run.episodes = episodes;
-        experiment.validate()?;
     }
+    if let Some(first) = args.first_episode {
+        experiment.run.first_episode = first;
+        tracing::info!(
+            first_episode = first,
+            "episodes start past an earlier session's"
+        );
+    }
+    experiment.validate()?;
     let record = args.record.map(|path| RecordTo {
         path,
         every: args.record_every,

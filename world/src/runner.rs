@@ -111,7 +111,7 @@ impl ArenaRunner {
             seq: 0,
             episode: 0,
             episodes: experiment.episodes_of_arena(index),
-            seed: experiment.episode_seed(index, 0),
+            seed: experiment.episode_seed(index, experiment.run.first_episode),
             agents: vec![slot; n],
             triggered: 0,
             rewards: vec![0.0; n],
@@ -129,7 +129,7 @@ impl ArenaRunner {
             self.phase = Phase::Finished;
             return;
         }
-        self.seed = experiment.episode_seed(usize::from(self.id), 0);
+        self.seed = experiment.episode_seed(usize::from(self.id), experiment.run.first_episode);
         self.arena.reset(self.seed);
         self.emit_decide(out);
     }
@@ -357,7 +357,10 @@ impl ArenaRunner {
                 self.phase = Phase::Finished;
                 return end.reward;
             }
-            self.seed = experiment.episode_seed(usize::from(self.id), self.episode);
+            self.seed = experiment.episode_seed(
+                usize::from(self.id),
+                experiment.run.first_episode + self.episode,
+            );
             self.arena.reset(self.seed);
             self.auditor.reset();
             self.tally = EpisodeTally::default();
@@ -529,6 +532,23 @@ mod tests {
         e.task.episode_steps = steps;
         let arena = Arena::new(e.task.clone(), e.design().unwrap()).unwrap();
         (ArenaRunner::new(0, arena, &e), e)
+    }
+
+    /// A resumed training's world starts where its experiment says in the arena's stream of
+    /// episodes, not at the first session's first episode.
+    #[test]
+    fn the_first_episode_is_where_the_experiment_says() {
+        let (_, mut e) = runner(2, 3);
+        e.run.first_episode = 3;
+        let arena = || Arena::new(e.task.clone(), e.design().unwrap()).unwrap();
+        let mut r = ArenaRunner::new(0, arena(), &e);
+        r.start(&e, &mut Vec::new());
+        let mut third = arena();
+        third.reset(e.episode_seed(0, 3));
+        assert_eq!(r.arena().setpoints(), third.setpoints());
+        let mut first = arena();
+        first.reset(e.episode_seed(0, 0));
+        assert_ne!(r.arena().setpoints(), first.setpoints());
     }
 
     /// A lockstep world of one arena, unpaced.

@@ -43,12 +43,13 @@ pub fn evaluation_of(training: &Experiment, episodes: usize) -> Result<Experimen
     e.task.filter.truncate_on_trigger = false;
     e.run.seed = training.learning.eval_seed;
     e.run.episodes = episodes;
+    e.run.first_episode = 0;
     e.validate()?;
     let mut train = training.clone();
     train.run.episodes = usize::try_from(training.learning.env_steps)?;
     let trained: HashSet<u64> = (0..train.run.arenas)
         .flat_map(|a| (0..train.episodes_of_arena(a)).map(move |k| (a, k)))
-        .map(|(a, k)| train.episode_seed(a, k))
+        .map(|(a, k)| train.episode_seed(a, train.run.first_episode + k))
         .collect();
     let clash = (0..e.run.arenas)
         .flat_map(|a| (0..e.episodes_of_arena(a)).map(move |k| (a, k)))

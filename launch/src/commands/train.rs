@@ -146,12 +146,20 @@ pub async fn run(args: &Args) -> Result<()> {
     let design = experiment.design()?;
     design.check_assumption1(experiment.task.radio_range_m())?;
 
-    let done_before = if resume {
-        checkpoint_field(&run_dir.join("checkpoint"), "env_steps")
+    let (done_before, world_args) = if resume {
+        let checkpoint = run_dir.join("checkpoint");
+        let done = checkpoint_field(&checkpoint, "env_steps")
             .and_then(|v| v.as_u64())
-            .unwrap_or(0)
+            .unwrap_or(0);
+        // The session the learner is about to start is one past the checkpoint's (which has
+        // had one at least): its world meets new episodes.
+        let sessions = checkpoint_field(&checkpoint, "sessions")
+            .and_then(|v| v.as_u64())
+            .unwrap_or(1);
+        let first = Experiment::session_first_episode(sessions);
+        (done, vec!["--first-episode".to_owned(), first.to_string()])
     } else {
-        0
+        (0, Vec::new())
     };
     let total = experiment.learning.env_steps;
     eprintln!(
@@ -166,6 +174,7 @@ pub async fn run(args: &Args) -> Result<()> {
     );
     let spec = SwarmSpec {
         lease_ms: args.lease_ms,
+        world_args,
         learner: Some(LearnerSpec {
             run_dir: run_dir.clone(),
             resume,
