@@ -213,7 +213,7 @@ fn signal_learner(run: &Path, signal: &str) {
     );
 }
 
-/// A learner frozen (SIGSTOP) for six leases: the other processes drop it, the world runs on
+/// A learner frozen (SIGSTOP) for four leases: the other processes drop it, the world runs on
 /// unpaced meanwhile and the transitions of those steps are lost. Thawed, the learner must still
 /// take the training to its end. Counting only the transitions that reached it, it would wait
 /// for steps the world had run but whose data never came, while its own pace held the world:
@@ -221,7 +221,8 @@ fn signal_learner(run: &Path, signal: &str) {
 #[test]
 fn a_learner_frozen_beyond_its_lease_still_finishes_the_training() {
     let scratch = Scratch::new("frozen-learner");
-    let file = scratch.experiment("e", &experiment_with(6_000, 100, ""));
+    // Long enough that the world, unpaced while the learner is gone, cannot finish it meanwhile.
+    let file = scratch.experiment("e", &experiment_with(10_000, 100, ""));
     let run = scratch.0.join("run");
     let mut training = train(&file, &run, "0")
         .stdout(Stdio::null())
@@ -230,7 +231,7 @@ fn a_learner_frozen_beyond_its_lease_still_finishes_the_training() {
         .unwrap();
     checkpoint_after(&run, 100);
     signal_learner(&run, "-STOP");
-    std::thread::sleep(Duration::from_secs(3));
+    std::thread::sleep(Duration::from_secs(2));
     signal_learner(&run, "-CONT");
 
     let deadline = Instant::now() + Duration::from_secs(600);
@@ -250,7 +251,7 @@ fn a_learner_frozen_beyond_its_lease_still_finishes_the_training() {
     let learner_log = std::fs::read_to_string(run.join("logs/learner.log")).unwrap_or_default();
     assert!(status.success(), "{learner_log}");
     assert!(
-        state(&run)["env_steps"].as_u64().unwrap() >= 6_000,
+        state(&run)["env_steps"].as_u64().unwrap() >= 10_000,
         "{learner_log}"
     );
     let dropped = scalars(&run, "transitions/dropped");
