@@ -234,7 +234,7 @@ impl Experiment {
                 "at most 2^24 per arena",
             ));
         }
-        if self.run.first_episode + SESSION_EPISODES > 1 << 32 {
+        if self.run.first_episode > (1 << 32) - SESSION_EPISODES {
             return Err(out(
                 "run.first_episode",
                 self.run.first_episode.to_string(),
@@ -324,8 +324,10 @@ mod tests {
             e.run.first_episode = first;
             e.validate().unwrap();
         }
-        e.run.first_episode = Experiment::session_first_episode(256);
-        assert!(e.validate().is_err(), "past the arena's stream");
+        for past in [256, u64::MAX] {
+            e.run.first_episode = Experiment::session_first_episode(past);
+            assert!(e.validate().is_err(), "past the arena's stream");
+        }
     }
 
     #[test]
