@@ -50,6 +50,15 @@ fn train(file: &Path, run: &Path, eval: &str) -> Command {
     ])
 }
 
+/// [`train`] started in the background, its terminal output discarded (the logs are in `run`).
+fn train_in_background(file: &Path, run: &Path) -> std::process::Child {
+    train(file, run, "0")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
 /// `(step, value)` of every scalar `tag` in a run's metrics.
 fn scalars(run: &Path, tag: &str) -> Vec<(u64, f64)> {
     swarmbridge_dashboard::read_metrics(run.join("metrics.jsonl"))
@@ -224,11 +233,7 @@ fn a_learner_frozen_beyond_its_lease_still_finishes_the_training() {
     // Long enough that the world, unpaced while the learner is gone, cannot finish it meanwhile.
     let file = scratch.experiment("e", &experiment_with(10_000, 100, ""));
     let run = scratch.0.join("run");
-    let mut training = train(&file, &run, "0")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut training = train_in_background(&file, &run);
     checkpoint_after(&run, 100);
     signal_learner(&run, "-STOP");
     std::thread::sleep(Duration::from_secs(2));
@@ -277,11 +282,7 @@ fn killed_learner_resumes(name: &str, learning: &str) {
     let scratch = Scratch::new(name);
     let file = scratch.experiment("e", &experiment_with(8_000, 100, learning));
     let run = scratch.0.join("run");
-    let mut training = train(&file, &run, "0")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut training = train_in_background(&file, &run);
 
     // Wait for a second checkpoint, then kill the learner.
     let checkpointed = checkpoint_after(&run, 200);
