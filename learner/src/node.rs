@@ -394,6 +394,12 @@ pub async fn run(
             () = tokio::time::sleep(Duration::from_millis(200)) => {}
         }
     };
+    // The select may take the world's `Done` before the progress it sent just ahead of it.
+    while let Some((_, p)) = progress.try_recv() {
+        world_simulated = world_simulated.max(p.env_steps);
+    }
+    state.env_steps =
+        env_before + schedule::session_env_steps(accounting.received(), agents, world_simulated);
     state.wall_clock_s = wall_before + session_start.elapsed().as_secs_f64();
     checkpoint::save(&checkpoint_dir, &trainer, &state)?;
     push(bus, &trainer, &mut state).await?;
