@@ -32,7 +32,7 @@ use swarmbridge_task::audit::Auditor;
 use swarmbridge_task::experiment::Experiment;
 use swarmbridge_task::metrics::{EpisodeMetrics, EpisodeTally};
 use swarmbridge_task::recording::{Frame, RecordEvery, StepEnd};
-use swarmbridge_task::reward::TeamReward;
+use swarmbridge_task::reward::{TeamReward, agent_reward};
 
 /// Where an arena is in its cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -338,12 +338,7 @@ impl ArenaRunner {
         self.tally
             .record(end.reward.bridged, end.reward.reward, interventions);
         for (i, r) in self.rewards.iter_mut().enumerate() {
-            let penalty = if self.triggered & (1 << i) != 0 {
-                filter.trigger_penalty
-            } else {
-                0.0
-            };
-            *r = end.reward.reward + penalty;
+            *r = agent_reward(end.reward.reward, self.triggered & (1 << i) != 0, filter);
         }
         let truncated = filter.truncate_on_trigger && self.triggered != 0;
         self.triggered = 0;
@@ -649,6 +644,45 @@ mod tests {
                 assert_eq!(report.decision_steps, 3);
             }
         }
+    }
+
+    /// Every agent is told the step's team reward, plus the trigger penalty if it was blocked
+    /// (approach-b), while the recording and the episode's return keep the team reward alone.
+    #[test]
+    fn agents_are_told_the_team_reward_and_their_own_penalty() {
+        let (_, mut e) = runner(1, 6);
+        e.task.filter.trigger_penalty = -10.0;
+        let arena = Arena::new(e.task.clone(), e.design().unwrap()).unwrap();
+        let mut r = ArenaRunner::new(0, arena, &e);
+        r.record(RecordEvery::Decision);
+        let (mut out, mut reports, mut frames) = (Vec::new(), Vec::new(), Vec::new());
+        r.start(&e, &mut out);
+        let mut told = vec![Vec::new(); 3];
+        while !r.finished() {
+            for (agent, event) in std::mem::take(&mut out) {
+                if event.decision_step > 0 {
+                    told[usize::from(agent)].push(event.reward);
+                }
+                let mut answer = reply(&event, event.setpoint, event.setpoint, Wake::NextDecision);
+                answer.blocked = agent == 2;
+                assert!(r.apply(usize::from(agent), &answer));
+            }
+            advance_alone(&mut r, &e, &mut out, &mut reports);
+            frames.extend(r.take_frames());
+        }
+        let ends: Vec<StepEnd> = frames.iter().filter_map(|f| f.end).collect();
+        for (agent, rewards) in told.iter().enumerate() {
+            assert_eq!(rewards.len(), ends.len() - 1);
+            let penalty = if agent == 2 { -10.0 } else { 0.0 };
+            for (reward, end) in rewards.iter().zip(&ends) {
+                assert!(
+                    (reward - (end.reward + penalty)).abs() < 1e-12,
+                    "agent {agent}"
+                );
+            }
+        }
+        let team_return: f64 = ends.iter().map(|end| end.reward).sum();
+        assert!((reports[0].episode_return - team_return).abs() < 1e-9);
     }
 
     /// An agent that asks to be woken in E_s gets Track only when its state is there, at most
