@@ -95,6 +95,7 @@ struct Acted {
     graph: LocalGraph,
     action: Action,
     weights_version: u64,
+    demonstrated: bool,
 }
 
 #[derive(Debug)]
@@ -179,6 +180,11 @@ impl ArenaAgent {
     /// The decision step in progress.
     pub fn decision_step(&self) -> u32 {
         self.decision_step
+    }
+
+    /// The arena's current episode.
+    pub fn episode(&self) -> u32 {
+        self.episode
     }
 
     /// The earliest time at which [`Self::tick`] has something to do, µs.
@@ -275,6 +281,7 @@ impl ArenaAgent {
             reward: event.reward as f32,
             last: ended,
             weights_version: acted.weights_version,
+            demonstrated: acted.demonstrated,
         });
     }
 
@@ -348,8 +355,16 @@ impl ArenaAgent {
     }
 
     /// Completes the waiting decision with `action`, chosen by a policy acting with weights
-    /// `weights_version` (0 for a non-learned policy). Does nothing if no decision waits.
-    pub fn act(&mut self, shared: &Shared, action: Action, weights_version: u64, out: &mut Outbox) {
+    /// `weights_version` (0 for a non-learned policy), `demonstrated` if it was a demonstrator's.
+    /// Does nothing if no decision waits.
+    pub fn act(
+        &mut self,
+        shared: &Shared,
+        action: Action,
+        weights_version: u64,
+        demonstrated: bool,
+        out: &mut Outbox,
+    ) {
         let Some(seq) = self.awaiting_action.take() else {
             return;
         };
@@ -362,6 +377,7 @@ impl ArenaAgent {
                 graph: self.graph.clone(),
                 action,
                 weights_version,
+                demonstrated,
             });
         }
         self.weights_version = weights_version;
@@ -597,7 +613,7 @@ mod tests {
     fn act_slot(a: &mut ArenaAgent, sh: &Shared, out: &mut Outbox) {
         if let Some(input) = a.decision(sh) {
             let action = SlotHeuristic.act(&input);
-            a.act(sh, action, 0, out);
+            a.act(sh, action, 0, false, out);
         }
     }
 

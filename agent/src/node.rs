@@ -76,6 +76,7 @@ pub async fn run(
                 None => {
                     LearnedPolicy::for_training(&shared.layout, arena_count, seed, usize::from(id))
                         .exploring_with_slot(experiment.learning.explore_slot_fraction)
+                        .demonstrating(experiment.demonstrations())
                 }
             }))
         }
@@ -223,6 +224,7 @@ fn decide_ready(
         .filter_map(|a| {
             a.decision(shared).map(|input| Ready {
                 arena: usize::from(a.arena()),
+                episode: a.episode(),
                 decision_step: a.decision_step(),
                 input,
             })
@@ -232,12 +234,15 @@ fn decide_ready(
         return;
     }
     let actions = policy.act(&ready);
-    let chosen: Vec<usize> = ready.iter().map(|r| r.arena).collect();
+    let chosen: Vec<(usize, bool)> = ready
+        .iter()
+        .map(|r| (r.arena, policy.demonstrates(r)))
+        .collect();
     drop(ready);
     let version = policy.weights_version();
-    for (arena, action) in chosen.into_iter().zip(actions) {
+    for ((arena, demonstrated), action) in chosen.into_iter().zip(actions) {
         if let Some(a) = arenas.get_mut(arena) {
-            a.act(shared, action, version, out);
+            a.act(shared, action, version, demonstrated, out);
         }
     }
 }

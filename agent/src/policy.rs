@@ -8,6 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use swarmbridge_protocol::learning::Weights;
 use swarmbridge_qnet::{QNet, QNetConfig, QNetError, RecurrentState, checkpoint};
 use swarmbridge_task::action::{ACTIONS, Action};
+use swarmbridge_task::learning::Demonstrations;
 use swarmbridge_task::observation::ObservationLayout;
 use swarmbridge_task::policy::{DecisionInput, Policy, RandomPolicy, SlotHeuristic};
 
@@ -15,6 +16,8 @@ use swarmbridge_task::policy::{DecisionInput, Policy, RandomPolicy, SlotHeuristi
 pub struct Ready<'a> {
     /// Index of the arena.
     pub arena: usize,
+    /// The arena's episode.
+    pub episode: u32,
     /// The decision step (0 starts an episode: the recurrent state starts afresh).
     pub decision_step: u32,
     /// What the agent knows.
@@ -47,6 +50,18 @@ impl AgentPolicy {
         }
     }
 
+    /// Whether this policy's action for `ready` is a demonstrator's (the slot heuristic's, in a
+    /// demonstration episode, marked for the learner).
+    pub fn demonstrates(&self, ready: &Ready<'_>) -> bool {
+        match self {
+            Self::Learned(p) => {
+                p.demonstrations
+                    .demonstrates(ready.arena, ready.episode, ready.decision_step)
+            }
+            _ => false,
+        }
+    }
+
     /// Weights version the actions were chosen with (0 for a non-learned policy).
     pub fn weights_version(&self) -> u64 {
         match self {
@@ -69,6 +84,8 @@ pub struct LearnedPolicy {
     epsilon: f64,
     /// Of the exploring decisions, the share that follow the slot heuristic.
     slot_fraction: f64,
+    /// Episodes flown by the slot heuristic as demonstrations.
+    demonstrations: Demonstrations,
     version: u64,
 }
 
@@ -94,6 +111,7 @@ impl LearnedPolicy {
             net: None,
             epsilon: 1.0,
             slot_fraction: 0.0,
+            demonstrations: Demonstrations::NONE,
             version: 0,
         }
     }
@@ -103,6 +121,13 @@ impl LearnedPolicy {
     #[must_use]
     pub fn exploring_with_slot(mut self, fraction: f64) -> Self {
         self.slot_fraction = fraction;
+        self
+    }
+
+    /// Flies the episodes `demonstrations` picks with the slot heuristic.
+    #[must_use]
+    pub fn demonstrating(mut self, demonstrations: Demonstrations) -> Self {
+        self.demonstrations = demonstrations;
         self
     }
 
@@ -178,13 +203,22 @@ impl LearnedPolicy {
             }
         });
         let (epsilon, slot_fraction) = (self.epsilon, self.slot_fraction);
+        let demonstrations = self.demonstrations;
         ready
             .iter()
             .enumerate()
             .map(|(i, r)| {
+                if demonstrations.demonstrates(r.arena, r.episode, r.decision_step) {
+                    return SlotHeuristic.act(&r.input);
+                }
                 let Some(rng) = self.explore.get_mut(r.arena) else {
                     return Action::STAY;
                 };
+                if demonstrations.includes(r.arena, r.episode) {
+                    // The demonstrator's noise.
+                    return Action::from_index(rng.random_range(0..ACTIONS))
+                        .unwrap_or(Action::STAY);
+                }
                 let explore = rng.random::<f64>() < epsilon;
                 match (&greedy, explore) {
                     (Some(q), false) => swarmbridge_qnet::greedy(&q[i]),
@@ -226,9 +260,10 @@ mod tests {
     }
 
     /// Exploring with the slot heuristic takes its action in the given share of the exploring
-    /// decisions; without weights every decision explores.
+    /// decisions (without weights every decision explores), and a demonstration episode takes
+    /// it at every decision.
     #[test]
-    fn slot_guided_exploration_follows_the_heuristic_in_its_share() {
+    fn slot_guided_exploration_and_demonstrations_follow_the_heuristic() {
         let experiment = Experiment::default();
         let layout = ObservationLayout::new(&experiment.task);
         let observation = layout.empty();
@@ -247,6 +282,7 @@ mod tests {
         let ready: Vec<Ready<'_>> = (0..400)
             .map(|arena| Ready {
                 arena,
+                episode: 3 * arena as u32,
                 decision_step: 1,
                 input,
             })
@@ -264,6 +300,26 @@ mod tests {
             (share(0.5) - (0.5 + 0.5 / 9.0)).abs() < 0.08,
             "{}",
             share(0.5)
+        );
+
+        let demonstrations = Demonstrations {
+            share: 0.5,
+            noise: 0.0,
+            seed: 11,
+        };
+        let mut policy = AgentPolicy::Learned(Box::new(
+            LearnedPolicy::for_training(&layout, 400, 7, 1).demonstrating(demonstrations),
+        ));
+        let actions = policy.act(&ready);
+        let demonstrated: Vec<bool> = ready.iter().map(|r| policy.demonstrates(r)).collect();
+        let count = demonstrated.iter().filter(|&&d| d).count();
+        assert!((150..250).contains(&count), "{count} of 400 demonstrated");
+        for (action, d) in actions.iter().zip(&demonstrated) {
+            assert!(!d || *action == slot, "a demonstration flies the heuristic");
+        }
+        assert!(
+            !AgentPolicy::Slot.demonstrates(&ready[0]),
+            "only a learning policy demonstrates"
         );
     }
 }

@@ -10,6 +10,15 @@ pub const EPISODE_COVERAGE: &str = "episode/coverage";
 pub const EPISODE_INTERVENTIONS: &str = "episode/interventions";
 /// Audit incidences of an episode (0 while the safety filter works).
 pub const EPISODE_SAFETY_VIOLATIONS: &str = "episode/safety_violations";
+/// [`EPISODE_RETURN`] of a demonstration episode (flown by the demonstrator,
+/// `learning.demonstration_episodes`), kept apart so that `episode/*` is the policy's own.
+pub const DEMONSTRATION_RETURN: &str = "demonstration/return";
+/// [`EPISODE_COVERAGE`] of a demonstration episode.
+pub const DEMONSTRATION_COVERAGE: &str = "demonstration/coverage";
+/// [`EPISODE_INTERVENTIONS`] of a demonstration episode.
+pub const DEMONSTRATION_INTERVENTIONS: &str = "demonstration/interventions";
+/// [`EPISODE_SAFETY_VIOLATIONS`] of a demonstration episode.
+pub const DEMONSTRATION_SAFETY_VIOLATIONS: &str = "demonstration/safety_violations";
 /// Learner loss of one gradient step.
 pub const TRAIN_LOSS: &str = "train/loss";
 /// Temporal-difference error of one training batch.
@@ -33,13 +42,19 @@ pub const TRANSITIONS_SENT: &str = "transitions/sent";
 pub const TRANSITIONS_RECEIVED: &str = "transitions/received";
 /// Transitions dropped on the way (a full queue or a bad message).
 pub const TRANSITIONS_DROPPED: &str = "transitions/dropped";
+/// Received transitions whose action was a demonstrator's (`learning.demonstration_episodes`).
+pub const TRANSITIONS_DEMONSTRATED: &str = "transitions/demonstrated";
 
 /// Every tag, for code that checks or lists them.
-pub const ALL: [&str; 15] = [
+pub const ALL: [&str; 20] = [
     EPISODE_RETURN,
     EPISODE_COVERAGE,
     EPISODE_INTERVENTIONS,
     EPISODE_SAFETY_VIOLATIONS,
+    DEMONSTRATION_RETURN,
+    DEMONSTRATION_COVERAGE,
+    DEMONSTRATION_INTERVENTIONS,
+    DEMONSTRATION_SAFETY_VIOLATIONS,
     TRAIN_LOSS,
     TRAIN_TD_ERROR,
     TRAIN_EPSILON,
@@ -51,6 +66,7 @@ pub const ALL: [&str; 15] = [
     TRANSITIONS_SENT,
     TRANSITIONS_RECEIVED,
     TRANSITIONS_DROPPED,
+    TRANSITIONS_DEMONSTRATED,
 ];
 
 #[cfg(test)]

@@ -20,5 +20,6 @@ pub fn to_sequence_batch(
         &w.valid,
         burn_in,
         train_steps,
-    )
+    )?
+    .with_demonstrated(&w.demonstrated)
 }

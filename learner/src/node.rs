@@ -17,6 +17,7 @@ use swarmbridge_protocol::swarm::{Control, Report};
 use swarmbridge_qnet::checkpoint::{self, CheckpointState};
 use swarmbridge_qnet::{Mixer, MixerConfig, QNetConfig, Trainer};
 use swarmbridge_task::experiment::Experiment;
+use swarmbridge_task::learning::Demonstrations;
 use swarmbridge_task::observation::ObservationLayout;
 use swarmbridge_task::{Mixing, TimeLimit};
 
@@ -55,6 +56,8 @@ struct Sender {
 struct Accounting {
     senders: BTreeMap<AgentId, Sender>,
     refused: u64,
+    /// Received transitions marked as demonstrated.
+    demonstrated: u64,
     /// Newest weights version a received transition was acted with.
     acting_version: u64,
 }
@@ -78,6 +81,7 @@ impl Accounting {
         });
         s.latest = s.latest.max(batch.sent_total);
         s.received += n;
+        self.demonstrated += batch.items.iter().filter(|t| t.demonstrated).count() as u64;
         if let Some(v) = batch.items.iter().map(|t| t.weights_version).max() {
             self.acting_version = self.acting_version.max(v);
         }
@@ -186,7 +190,10 @@ pub async fn run(
         huber_delta: 1.0,
         group,
         negative_td_weight: l.negative_td_weight,
+        large_margin_weight: l.large_margin_weight,
+        large_margin: l.large_margin,
     };
+    let demonstrations = experiment.demonstrations();
     let mut dashboard = Dashboard::create(run_dir).context("opening the dashboard logs")?;
 
     let mut transitions = bus
@@ -239,6 +246,8 @@ pub async fn run(
         mixing = ?l.mixing,
         agents_per_sample = group,
         negative_td_weight = l.negative_td_weight,
+        large_margin_weight = l.large_margin_weight,
+        demonstration_episodes = l.demonstration_episodes,
         "learner ready"
     );
 
@@ -252,7 +261,7 @@ pub async fn run(
         }
         let mut world_done = false;
         while let Some((_, report)) = reports.try_recv() {
-            world_done |= record_report(&report, &mut dashboard, &mut state);
+            world_done |= record_report(&report, &demonstrations, &mut dashboard, &mut state);
         }
         if world_done {
             break "the world finished every episode";
@@ -298,6 +307,10 @@ pub async fn run(
                 (tags::TRANSITIONS_SENT, accounting.sent() as f64),
                 (tags::TRANSITIONS_RECEIVED, accounting.received() as f64),
                 (tags::TRANSITIONS_DROPPED, accounting.dropped() as f64),
+                (
+                    tags::TRANSITIONS_DEMONSTRATED,
+                    accounting.demonstrated as f64,
+                ),
             ];
             for (tag, value) in scalars {
                 dashboard.scalar(tag, step, value)?;
@@ -380,7 +393,7 @@ pub async fn run(
                 None => break "the Zenoh session closed",
             },
             report = reports.recv() => match report {
-                Some((_, report)) => if record_report(&report, &mut dashboard, &mut state) {
+                Some((_, report)) => if record_report(&report, &demonstrations, &mut dashboard, &mut state) {
                     break "the world finished every episode";
                 },
                 None => break "the Zenoh session closed",
@@ -438,22 +451,41 @@ fn take_batch(
     }
 }
 
-/// Logs finished episodes; true when the world reports every episode done.
-fn record_report(report: &Report, dashboard: &mut Dashboard, state: &mut CheckpointState) -> bool {
+/// Logs finished episodes, a demonstration's under `demonstration/*`; true when the world
+/// reports every episode done.
+fn record_report(
+    report: &Report,
+    demonstrations: &Demonstrations,
+    dashboard: &mut Dashboard,
+    state: &mut CheckpointState,
+) -> bool {
     match report {
         Report::Episodes(list) => {
             for e in list {
                 state.episodes += 1;
                 let step = state.env_steps;
-                let scalars = [
-                    (tags::EPISODE_RETURN, e.episode_return),
-                    (tags::EPISODE_COVERAGE, e.coverage),
-                    (tags::EPISODE_INTERVENTIONS, f64::from(e.interventions)),
-                    (
+                let names = if demonstrations.includes(usize::from(e.arena), e.episode) {
+                    [
+                        tags::DEMONSTRATION_RETURN,
+                        tags::DEMONSTRATION_COVERAGE,
+                        tags::DEMONSTRATION_INTERVENTIONS,
+                        tags::DEMONSTRATION_SAFETY_VIOLATIONS,
+                    ]
+                } else {
+                    [
+                        tags::EPISODE_RETURN,
+                        tags::EPISODE_COVERAGE,
+                        tags::EPISODE_INTERVENTIONS,
                         tags::EPISODE_SAFETY_VIOLATIONS,
-                        f64::from(e.safety_violations),
-                    ),
+                    ]
+                };
+                let values = [
+                    e.episode_return,
+                    e.coverage,
+                    f64::from(e.interventions),
+                    f64::from(e.safety_violations),
                 ];
+                let scalars = names.into_iter().zip(values);
                 for (tag, value) in scalars {
                     if let Err(error) = dashboard.scalar(tag, step, value) {
                         tracing::warn!(%error, "dashboard write failed");

@@ -85,6 +85,7 @@ struct Episode {
     mask: Vec<bool>,
     actions: Vec<i64>,
     rewards: Vec<f32>,
+    demonstrated: Vec<bool>,
 }
 
 impl Episode {
@@ -146,6 +147,8 @@ pub struct Window {
     pub done: Vec<bool>,
     /// A real step (false: padding before the episode's start or past its end).
     pub valid: Vec<bool>,
+    /// The step's action was a demonstrator's (false on padding).
+    pub demonstrated: Vec<bool>,
 }
 
 impl Replay {
@@ -227,6 +230,7 @@ impl Replay {
             .extend((0..shape.max_nodes).map(|k| t.mask & (1 << k) != 0));
         open.actions.push(i64::from(t.action));
         open.rewards.push(t.reward * self.reward_scale);
+        open.demonstrated.push(t.demonstrated);
         if t.last
             && let Some(done) = self.open.remove(&key)
         {
@@ -342,6 +346,7 @@ impl Replay {
                     w.rewards.push(episode.rewards[step]);
                     w.done.push(terminal && step + 1 == episode.len());
                     w.valid.push(true);
+                    w.demonstrated.push(episode.demonstrated[step]);
                 }
                 _ => {
                     w.nodes.extend(std::iter::repeat_n(0.0, shape.nodes()));
@@ -351,6 +356,7 @@ impl Replay {
                     w.rewards.push(0.0);
                     w.done.push(false);
                     w.valid.push(false);
+                    w.demonstrated.push(false);
                 }
             }
         }
@@ -385,6 +391,7 @@ mod tests {
             reward: step as f32,
             last,
             weights_version: 0,
+            demonstrated: step.is_multiple_of(3),
         }
     }
 
@@ -516,8 +523,16 @@ mod tests {
                         assert_eq!(*s as isize, step, "consecutive steps");
                         assert_eq!(w.rewards[p], *s as f32 * 0.5, "scaled");
                         assert_eq!(w.done[p], *s == 11);
+                        assert_eq!(
+                            w.demonstrated[p],
+                            s.is_multiple_of(3),
+                            "the step's own mark"
+                        );
                     }
-                    None => assert!(!(0..12).contains(&step), "padding only outside: {step}"),
+                    None => {
+                        assert!(!(0..12).contains(&step), "padding only outside: {step}");
+                        assert!(!w.demonstrated[p], "padding is no demonstration");
+                    }
                 }
             }
             if !w.valid[burn_in - 1] {

@@ -42,6 +42,9 @@ pub struct Transition {
     pub last: bool,
     /// Weights version of the policy that acted (0: before the first weights arrived).
     pub weights_version: u64,
+    /// The action was the demonstrator's, in a demonstration episode
+    /// (`learning.demonstration_episodes`): the learner's large-margin loss ranks it first.
+    pub demonstrated: bool,
 }
 
 /// Agent → learner: transitions since the last flush.
@@ -171,6 +174,7 @@ mod tests {
             reward: -0.25,
             last: false,
             weights_version: 3,
+            demonstrated: true,
         }
     }
 

@@ -109,6 +109,7 @@ fn train_step_of(
         huber_delta: 1.0,
         group,
         negative_td_weight: 1.0,
+        ..DqnParams::default()
     };
     let state_features = group * config.node_features;
     let mut trainer = Trainer::new(config, 3, 1e-4);

@@ -6,14 +6,20 @@
 //!
 //! ```sh
 //! cargo run --release -p swarmbridge-qnet --example imitate_slot -- [STEPS]
+//! cargo run --release -p swarmbridge-qnet --example imitate_slot -- --checkpoint DIR EXPERIMENT
 //! ```
+//!
+//! With `--checkpoint` it trains nothing and prints how often a trained network's greedy action
+//! (at an episode's first step, the recurrent state zero) is the heuristic's on the same unseen
+//! cases: how far a run learning from the heuristic's demonstrations has come.
 
 use nalgebra::Vector2;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use swarmbridge_qnet::{GraphBatch, QNet, QNetConfig};
+use swarmbridge_qnet::{GraphBatch, QNet, QNetConfig, checkpoint};
 use swarmbridge_task::action::{ACTIONS, Action};
 use swarmbridge_task::config::TaskConfig;
+use swarmbridge_task::experiment::Experiment;
 use swarmbridge_task::observation::{LocalGraph, ObservationInput, ObservationLayout};
 use swarmbridge_task::policy::{DecisionInput, Policy, SlotHeuristic};
 use tch::nn::OptimizerConfig;
@@ -70,16 +76,25 @@ fn batch(
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let steps: usize = std::env::args()
-        .nth(1)
-        .map(|s| s.parse())
-        .transpose()?
-        .unwrap_or(3000);
+    let args: Vec<String> = std::env::args().skip(1).collect();
     tch::set_num_threads(1);
-    let task = TaskConfig::default();
+    let (task, trained) = match args.as_slice() {
+        [flag, dir, experiment] if flag == "--checkpoint" => {
+            let experiment = Experiment::load(std::path::Path::new(experiment))?;
+            (experiment.task, Some(std::path::PathBuf::from(dir)))
+        }
+        _ => (TaskConfig::default(), None),
+    };
+    let steps: usize = match (&trained, args.first()) {
+        (None, Some(s)) => s.parse()?,
+        _ => 3000,
+    };
     let layout = ObservationLayout::new(&task);
     let config = QNetConfig::for_layout(&layout);
-    let net = QNet::try_new(config.clone(), 0)?;
+    let net = match &trained {
+        Some(dir) => checkpoint::load_online(dir, &config)?,
+        None => QNet::try_new(config.clone(), 0)?,
+    };
     let mut opt = nn::Adam::default().build(net.var_store(), 1e-3)?;
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut test_rng = ChaCha8Rng::seed_from_u64(2);
@@ -99,6 +114,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         });
         hits / total
     };
+    if let Some(dir) = &trained {
+        println!(
+            "{}: the heuristic's action in {:.3} of the cases (chance 0.111)",
+            dir.display(),
+            accuracy(&net)
+        );
+        return Ok(());
+    }
     println!("step 0: accuracy {:.3} (chance 0.111)", accuracy(&net));
     for step in 1..=steps {
         let (graphs, labels) = batch(&config, &layout, &task, &mut rng)?;

@@ -24,6 +24,9 @@ pub struct SequenceBatch {
     pub done: Tensor,
     /// 0 on padding past the episode's end, `[B, T]` f32.
     pub valid: Tensor,
+    /// 1 where the action was a demonstrator's, `[B, T]` f32 (all 0 unless
+    /// [`with_demonstrated`](Self::with_demonstrated) set it).
+    pub demonstrated: Tensor,
     /// Steps that only warm the LSTM.
     pub burn_in: usize,
     /// Steps that get a loss.
@@ -59,10 +62,24 @@ impl SequenceBatch {
             rewards: Tensor::from_slice(rewards).view(shape),
             done: flags(done),
             valid: flags(valid),
+            demonstrated: Tensor::zeros(shape, FLOAT_CPU),
             graphs,
             burn_in,
             train_steps,
         })
+    }
+
+    /// Marks the steps whose action was a demonstrator's (`[B × T]`, b-major), for the
+    /// large-margin loss.
+    pub fn with_demonstrated(mut self, demonstrated: &[bool]) -> Result<Self, QNetError> {
+        let steps = self.graphs.batch * self.graphs.time;
+        if demonstrated.len() != steps {
+            return Err(QNetError::shape("demonstrated", steps, demonstrated.len()));
+        }
+        self.demonstrated = Tensor::from_slice(demonstrated)
+            .view([dim(self.graphs.batch), dim(self.graphs.time)])
+            .to_kind(Kind::Float);
+        Ok(self)
     }
 }
 
@@ -83,6 +100,10 @@ pub struct DqnParams {
     /// Weight of the loss where the target is below the Q-value, in `(0, 1]` (1: the plain
     /// loss; less: hysteretic learners, which lower values more slowly than they raise them).
     pub negative_td_weight: f64,
+    /// Weight λ of the large-margin loss on the demonstrated steps (0: none).
+    pub large_margin_weight: f64,
+    /// The margin by which that loss ranks a demonstrated action above every other.
+    pub large_margin: f64,
 }
 
 impl Default for DqnParams {
@@ -94,6 +115,8 @@ impl Default for DqnParams {
             huber_delta: 1.0,
             group: 1,
             negative_td_weight: 1.0,
+            large_margin_weight: 0.0,
+            large_margin: 0.8,
         }
     }
 }
@@ -114,6 +137,12 @@ impl Default for DqnParams {
 ///
 /// A step whose target is below its value is weighted by `negative_td_weight` (hysteretic
 /// learners; the mean is still over the covered steps).
+///
+/// With `large_margin_weight` λ > 0, every valid trained step whose action `a_E` was
+/// demonstrated adds DQfD's large-margin loss (Hester et al., 2018),
+/// `λ · mean(max_a [Q(s, a) + m · (a ≠ a_E)] − Q(s, a_E))` over those steps, `m` the
+/// `large_margin`: zero only once the demonstrated action leads every other by `m`. It is each
+/// agent's own (never mixed), since the demonstrator chose each agent's action.
 ///
 /// With `group` > 1 the `group` windows of a sample are the agents of one arena over the same
 /// steps (so they cover the same steps), and the loss is taken between the means over the group
@@ -256,6 +285,13 @@ fn loss(
         .gather(2, &actions, false)
         .squeeze_dim(-1);
     let covered = steps(&valid, 0) * (ended + &bootstraps);
+    let margin = large_margin(
+        &q_online.narrow(1, 0, dim(train)),
+        &q_taken,
+        &actions,
+        &(steps(&valid, 0) * steps(&window(&batch.demonstrated), 0)),
+        params,
+    );
 
     // The group's windows side by side: `[G, train, group]`, and what they share, `[G, train]`.
     let (samples, group) = (dim(graphs.batch / params.group), dim(params.group));
@@ -289,9 +325,36 @@ fn loss(
     } else {
         covered.shallow_clone()
     };
-    let loss = (huber * weight).sum(Kind::Float) / &count;
+    let mut loss = (huber * weight).sum(Kind::Float) / &count;
+    if let Some(margin) = margin {
+        loss += margin;
+    }
     let td_abs = ((q_taken.detach() - target_value).abs() * &covered).sum(Kind::Float) / count;
     Ok((loss, f64::try_from(td_abs)?))
+}
+
+/// `λ` times the mean large-margin loss over the `demonstrated` steps (`[B, train]` 0/1), from
+/// the online values `q` (`[B, train, A]`), those of the actions taken (`[B, train]`) and the
+/// actions (`[B, train, 1]`); `None` when λ is 0.
+fn large_margin(
+    q: &Tensor,
+    q_taken: &Tensor,
+    actions: &Tensor,
+    demonstrated: &Tensor,
+    params: &DqnParams,
+) -> Option<Tensor> {
+    if params.large_margin_weight <= 0.0 {
+        return None;
+    }
+    let others = 1.0
+        - actions
+            .squeeze_dim(-1)
+            .one_hot(dim(ACTIONS))
+            .to_kind(Kind::Float);
+    let shifted: Tensor = q + others * params.large_margin;
+    let (best, _) = shifted.max_dim(-1, false);
+    let count = demonstrated.sum(Kind::Float).clamp_min(1.0);
+    Some(((best - q_taken) * demonstrated).sum(Kind::Float) / count * params.large_margin_weight)
 }
 
 /// Validates the window and the tensors; returns `(n_step, burn_in, train_steps)`.
@@ -317,6 +380,14 @@ fn check(
             "negative_td_weight {} is not in (0, 1]",
             params.negative_td_weight
         )));
+    }
+    for (what, v) in [
+        ("large_margin_weight", params.large_margin_weight),
+        ("large_margin", params.large_margin),
+    ] {
+        if !(v >= 0.0 && v.is_finite()) {
+            return Err(QNetError::Invalid(format!("{what} {v} is negative")));
+        }
     }
     if !(params.huber_delta > 0.0 && params.huber_delta.is_finite()) {
         return Err(QNetError::Invalid(format!(
@@ -351,6 +422,7 @@ fn check(
         ("rewards", &batch.rewards),
         ("done", &batch.done),
         ("valid", &batch.valid),
+        ("demonstrated", &batch.demonstrated),
     ] {
         if t.size() != want {
             return Err(QNetError::shape(

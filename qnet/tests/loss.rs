@@ -99,6 +99,7 @@ fn paired(seed: u64) -> Paired {
             huber_delta: 0.3,
             group: 2,
             negative_td_weight: 1.0,
+            ..DqnParams::default()
         },
         graphs,
         w,
@@ -286,6 +287,7 @@ fn check_weighted(
         huber_delta,
         group: 1,
         negative_td_weight,
+        ..DqnParams::default()
     };
     let batch = sequence_batch(&w, &graphs, burn_in, train);
     let (loss, td) = double_dqn_loss(&online, &target, &batch, &p).unwrap();
@@ -314,6 +316,70 @@ fn hysteretic_learners_weight_the_steps_whose_target_is_below_their_value() {
     tch::set_num_threads(1);
     check_weighted(4, 2, 6, 1.0, 0.2, 5);
     check_weighted(1, 0, 8, 0.05, 0.5, 6);
+}
+
+/// DQfD's large-margin term adds λ times the mean, over the valid trained steps marked as
+/// demonstrated, of `max_a [Q(s, a) + m · (a ≠ a_E)] − Q(s, a_E)`; unmarked steps add nothing.
+#[test]
+fn the_large_margin_term_ranks_the_demonstrated_action_by_hand() {
+    let (burn_in, train, n, seed) = (2, 6, 3, 21);
+    let t = burn_in + train + n;
+    let graphs = graphs(4 * t, seed);
+    let w = windows(t, seed);
+    let online = QNet::new(config(), 5);
+    let target = QNet::new(config(), 6);
+    let mut r = rng(seed + 1);
+    let marked: Vec<bool> = (0..w.b * w.t).map(|_| r.random_bool(0.5)).collect();
+    let plain = sequence_batch(&w, &graphs, burn_in, train);
+    let demonstrated = sequence_batch(&w, &graphs, burn_in, train)
+        .with_demonstrated(&marked)
+        .unwrap();
+    let loss = |batch: &SequenceBatch, large_margin_weight: f64| {
+        let p = DqnParams {
+            gamma: 0.9,
+            n_step: n,
+            large_margin_weight,
+            large_margin: 0.8,
+            ..DqnParams::default()
+        };
+        f64::try_from(double_dqn_loss(&online, &target, batch, &p).unwrap().0).unwrap()
+    };
+
+    let q_on = values(
+        &online
+            .forward(&batch_of(&config(), w.b, w.t, &graphs), None)
+            .0,
+    );
+    let (mut sum, mut count) = (0.0, 0);
+    for b in 0..w.b {
+        for step in burn_in..burn_in + train {
+            let at = b * w.t + step;
+            if !(w.valid[at] && marked[at]) {
+                continue;
+            }
+            let q = &q_on[at * ACTIONS..][..ACTIONS];
+            let expert = w.actions[at] as usize;
+            let best = (0..ACTIONS)
+                .map(|a| f64::from(q[a]) + if a == expert { 0.0 } else { 0.8 })
+                .fold(f64::NEG_INFINITY, f64::max);
+            sum += best - f64::from(q[expert]);
+            count += 1;
+        }
+    }
+    assert!(count > 0, "some trained step is marked");
+    let want = 2.5 * sum / f64::from(count);
+    let got = loss(&demonstrated, 2.5) - loss(&demonstrated, 0.0);
+    assert!((got - want).abs() < 1e-5 * want.max(1.0), "{got} vs {want}");
+    assert!(
+        (loss(&plain, 2.5) - loss(&plain, 0.0)).abs() < 1e-9,
+        "no demonstrated step, no term"
+    );
+    assert!(
+        sequence_batch(&w, &graphs, burn_in, train)
+            .with_demonstrated(&marked[1..])
+            .is_err(),
+        "a mark per step"
+    );
 }
 
 #[test]
@@ -441,6 +507,7 @@ fn only_the_online_net_gets_gradients() {
         huber_delta: 1.0,
         group: 1,
         negative_td_weight: 1.0,
+        ..DqnParams::default()
     };
     let (loss, _) = double_dqn_loss(&online, &target, &batch, &p).unwrap();
     loss.backward();
@@ -472,6 +539,7 @@ fn malformed_batches_are_errors() {
         huber_delta: 1.0,
         group: 1,
         negative_td_weight: 1.0,
+        ..DqnParams::default()
     };
     let batch = sequence_batch(&w, &graphs, burn_in, train);
     assert!(double_dqn_loss(&net, &net, &batch, &p(2)).is_ok());
@@ -559,6 +627,7 @@ fn a_padded_burn_in_starts_from_the_zero_state() {
         huber_delta: 1.0,
         group: 1,
         negative_td_weight: 1.0,
+        ..DqnParams::default()
     };
     let with_padding = double_dqn_loss(
         &online,

@@ -158,6 +158,7 @@ fn a_trainer_with_a_mixer_trains_it_syncs_it_and_checkpoints_it() {
         huber_delta: 1.0,
         group: 3,
         negative_td_weight: 1.0,
+        ..DqnParams::default()
     };
     let batch = joint_batch(6);
     // What a mixer makes of fixed values and states (weight archives are not byte-stable).

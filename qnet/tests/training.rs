@@ -48,10 +48,21 @@ fn observation(
     cue
 }
 
-/// `b` windows cut from a stream of episodes, acting uniformly at random.
+/// Who acts in the sampled episodes.
+#[derive(Clone, Copy, PartialEq)]
+enum Actor {
+    /// Uniformly at random, rewarded 1 for the cue's action.
+    Random,
+    /// A demonstrator that always takes the cue's action, in episodes that pay nothing: only a
+    /// loss that uses the demonstration itself can learn from them.
+    Demonstrator,
+}
+
+/// `b` windows cut from a stream of episodes.
 fn sample(
     config: &QNetConfig,
     r: &mut ChaCha8Rng,
+    actor: Actor,
     b: usize,
     burn_in: usize,
     train: usize,
@@ -65,16 +76,37 @@ fn sample(
         let mut step = r.random_range(0..EPISODE);
         for _ in 0..t {
             let cue = observation(config, r, EPISODE - step, &mut nodes, &mut edges, &mut mask);
-            let action = r.random_range(0..ACTIONS as i64);
+            let action = match actor {
+                Actor::Random => r.random_range(0..ACTIONS as i64),
+                Actor::Demonstrator => rewarded(cue),
+            };
             actions.push(action);
-            rewards.push(if action == rewarded(cue) { 1.0 } else { 0.0 });
+            let paid = actor == Actor::Random && action == rewarded(cue);
+            rewards.push(if paid { 1.0 } else { 0.0 });
             done.push(step == EPISODE - 1);
             valid.push(true);
             step = (step + 1) % EPISODE;
         }
     }
     let graphs = GraphBatch::from_slices(config, b, t, &nodes, &edges, &mask).unwrap();
-    SequenceBatch::from_slices(graphs, &actions, &rewards, &done, &valid, burn_in, train).unwrap()
+    SequenceBatch::from_slices(graphs, &actions, &rewards, &done, &valid, burn_in, train)
+        .and_then(|s| s.with_demonstrated(&vec![actor == Actor::Demonstrator; b * t]))
+        .unwrap()
+}
+
+/// Of `trials` fresh observations at an episode's first step (zero LSTM state), those where
+/// the greedy action is the cue's.
+fn greedy_right(trainer: &Trainer, r: &mut ChaCha8Rng, trials: usize) -> usize {
+    let config = trainer.online().config().clone();
+    (0..trials)
+        .filter(|_| {
+            let (mut nodes, mut edges, mut mask) = (Vec::new(), Vec::new(), Vec::new());
+            let cue = observation(&config, r, EPISODE, &mut nodes, &mut edges, &mut mask);
+            let graphs = GraphBatch::from_slices(&config, 1, 1, &nodes, &edges, &mask).unwrap();
+            let (q, _) = trainer.online().forward(&graphs, None);
+            q.view(-1).argmax(0, false).int64_value(&[]) == rewarded(cue)
+        })
+        .count()
 }
 
 #[test]
@@ -88,11 +120,12 @@ fn trainer_learns_the_rewarded_action() {
         huber_delta: 1.0,
         group: 1,
         negative_td_weight: 1.0,
+        ..DqnParams::default()
     };
     let mut r = rng(1);
     let mut losses = Vec::new();
     for step in 0..300 {
-        let batch = sample(&config, &mut r, 16, 2, 4, params.n_step);
+        let batch = sample(&config, &mut r, Actor::Random, 16, 2, 4, params.n_step);
         let stats = trainer.train_step(&batch, &params).unwrap();
         assert!(stats.loss.is_finite() && stats.grad_norm.is_finite());
         losses.push(stats.loss);
@@ -106,19 +139,44 @@ fn trainer_learns_the_rewarded_action() {
     eprintln!("loss {first:.4} → {last:.4}");
     assert!(last < first / 5.0, "loss {first} → {last}");
 
-    // Greedy actions on fresh observations at an episode's first step (zero LSTM state).
-    let mut right = 0;
     let trials = 200;
-    for _ in 0..trials {
-        let (mut nodes, mut edges, mut mask) = (Vec::new(), Vec::new(), Vec::new());
-        let cue = observation(&config, &mut r, EPISODE, &mut nodes, &mut edges, &mut mask);
-        let graphs = GraphBatch::from_slices(&config, 1, 1, &nodes, &edges, &mask).unwrap();
-        let (q, _) = trainer.online().forward(&graphs, None);
-        let best = q.view(-1).argmax(0, false).int64_value(&[]);
-        right += usize::from(best == rewarded(cue));
-    }
+    let right = greedy_right(&trainer, &mut r, trials);
     eprintln!("greedy right {right}/{trials}");
     assert!(right >= trials * 95 / 100, "{right}/{trials}");
+}
+
+/// Demonstrations that pay nothing teach the TD loss nothing about which action is the
+/// demonstrator's; DQfD's large-margin loss makes it the greedy one.
+#[test]
+fn the_large_margin_loss_makes_the_demonstrated_action_greedy() {
+    tch::set_num_threads(1);
+    let config = config();
+    let right_after = |large_margin_weight: f64| {
+        let mut trainer = Trainer::new(config.clone(), 1, 1e-3);
+        let params = DqnParams {
+            gamma: 0.5,
+            n_step: 1,
+            large_margin_weight,
+            ..DqnParams::default()
+        };
+        let mut r = rng(3);
+        for step in 0..300 {
+            let batch = sample(&config, &mut r, Actor::Demonstrator, 16, 2, 4, 1);
+            let stats = trainer.train_step(&batch, &params).unwrap();
+            assert!(stats.loss.is_finite());
+            if step % 50 == 49 {
+                trainer.sync_target().unwrap();
+            }
+        }
+        greedy_right(&trainer, &mut r, 200)
+    };
+    let (without, with) = (right_after(0.0), right_after(1.0));
+    eprintln!("greedy right without the margin {without}/200, with {with}/200");
+    assert!(with >= 190, "{with}/200 with the margin");
+    assert!(
+        without < 150,
+        "{without}/200 without: the TD loss alone should not tell"
+    );
 }
 
 #[test]
@@ -126,13 +184,14 @@ fn a_trainer_resumes_from_existing_networks() {
     tch::set_num_threads(1);
     let config = config();
     let mut r = rng(2);
-    let batch = sample(&config, &mut r, 4, 1, 2, 1);
+    let batch = sample(&config, &mut r, Actor::Random, 4, 1, 2, 1);
     let params = DqnParams {
         gamma: 0.9,
         n_step: 1,
         huber_delta: 1.0,
         group: 1,
         negative_td_weight: 1.0,
+        ..DqnParams::default()
     };
     let mut first = Trainer::new(config.clone(), 3, 1e-3);
     first.train_step(&batch, &params).unwrap();

@@ -184,6 +184,13 @@ pub enum ExperimentError {
 }
 
 impl Experiment {
+    /// The run's demonstration episodes (`learning.demonstration_episodes`): the agents fly
+    /// them and the learner tells them from the policy's own by the same function.
+    pub fn demonstrations(&self) -> crate::learning::Demonstrations {
+        self.learning
+            .demonstrations(self.learning.seed ^ self.run.seed)
+    }
+
     /// Reads an experiment file; a relative `model` path is taken relative to the file's folder.
     pub fn load(path: &Path) -> Result<Self, ExperimentError> {
         let text = std::fs::read_to_string(path).map_err(|source| ExperimentError::Read {
@@ -396,6 +403,7 @@ mod shipped {
             names,
             [
                 "approach-a",
+                "approach-a-demo",
                 "approach-a-node",
                 "approach-a-qmix",
                 "approach-a-vdn",

@@ -49,6 +49,27 @@ pub struct LearningConfig {
     /// puts bridged configurations in the replay early, which uniform exploration almost never
     /// reaches (not one of DESIGN §7's experiments: a diagnostic of exploration against learning).
     pub explore_slot_fraction: f64,
+    /// Share of training episodes that are *demonstrations*: every agent of the arena flies the
+    /// slot heuristic for the whole episode, and its transitions are marked as the
+    /// demonstrator's (learning from demonstrations, Hester et al. 2018's DQfD; not one of
+    /// DESIGN §7's experiments); which ones, [`Demonstrations`] decides. 0 (the default): none.
+    pub demonstration_episodes: f64,
+    /// Of a demonstration's decisions, the share where the demonstrator takes a uniformly random
+    /// action instead (not marked as demonstrated), as DART (Laskey et al., 2017) injects noise
+    /// into demonstrations: the replay then holds the states an erring policy reaches and the
+    /// demonstrator's way back from them, and the last action alone no longer predicts the
+    /// demonstrator's next one (imitation's copycat shortcut: the heuristic mostly repeats its
+    /// move, and the observation holds the last action). 0 (the default): none.
+    pub demonstration_noise: f64,
+    /// Weight λ of DQfD's large-margin loss on the demonstrated steps,
+    /// `max_a [Q(s, a) + margin · (a ≠ a_E)] − Q(s, a_E)`, which ranks the demonstrator's action
+    /// `a_E` above every other by `large_margin`: the TD loss alone values where the
+    /// demonstrator goes but not which action leads there, the reason slot-guided exploration
+    /// failed (docs/RESULTS.md, session 9). 0 (the default): no such loss.
+    pub large_margin_weight: f64,
+    /// The margin of that loss, in the units of the scaled Q-values (DQfD: 0.8 with rewards
+    /// clipped to ±1, about the scale of a bridged step after `reward_scale`).
+    pub large_margin: f64,
     /// What the learner makes of an episode that reaches `task.episode_steps` (see
     /// [`TimeLimit`]).
     pub time_limit: TimeLimit,
@@ -99,6 +120,10 @@ impl Default for LearningConfig {
             epsilon_end: 0.05,
             epsilon_decay_fraction: 0.6,
             explore_slot_fraction: 0.0,
+            demonstration_episodes: 0.0,
+            demonstration_noise: 0.0,
+            large_margin_weight: 0.0,
+            large_margin: 0.8,
             time_limit: TimeLimit::Terminal,
             mixing: Mixing::Independent,
             mixer_embed: 32,
@@ -161,6 +186,56 @@ impl Mixing {
     }
 }
 
+/// Which training episodes are demonstrations, and which of their decisions the demonstrator
+/// leaves to chance: hashes of the run's seed, the arena, the episode (and the decision step), so
+/// every agent of the arena decides alike without a message and a resumed run picks the same.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Demonstrations {
+    /// Share of episodes, in `[0, 1]` (0: none).
+    pub share: f64,
+    /// Of a demonstration's decisions, the share that take a uniformly random action instead of
+    /// the demonstrator's (`learning.demonstration_noise`).
+    pub noise: f64,
+    /// The run's seed.
+    pub seed: u64,
+}
+
+impl Demonstrations {
+    /// No demonstrations (evaluation, or a run without them).
+    pub const NONE: Self = Self {
+        share: 0.0,
+        noise: 0.0,
+        seed: 0,
+    };
+
+    /// Whether episode `episode` of arena `arena` is a demonstration.
+    pub fn includes(&self, arena: usize, episode: u32) -> bool {
+        self.share > 0.0
+            && uniform(self.seed ^ ((arena as u64) << 32) ^ u64::from(episode)) < self.share
+    }
+
+    /// Whether the demonstrator chooses the action of decision step `step` (a demonstration's
+    /// step not left to chance): the steps the large-margin loss ranks.
+    pub fn demonstrates(&self, arena: usize, episode: u32, step: u32) -> bool {
+        // Another salt than `includes`', so step 0's draw is not the episode's.
+        let key = self.seed.rotate_left(29)
+            ^ ((arena as u64) << 48)
+            ^ (u64::from(episode) << 16)
+            ^ u64::from(step);
+        self.includes(arena, episode) && !(self.noise > 0.0 && uniform(key) < self.noise)
+    }
+}
+
+/// A uniform draw in `[0, 1)` from `key`, by splitmix64's finaliser (consecutive keys get
+/// independent-looking draws), its top 53 bits.
+fn uniform(key: u64) -> f64 {
+    let mut z = key.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    ((z >> 11) as f64) / ((1u64 << 53) as f64)
+}
+
 /// A learning parameter out of range: `(field, value, bound)`.
 pub type OutOfRange = (&'static str, String, &'static str);
 
@@ -183,6 +258,15 @@ impl LearningConfig {
         };
         let progress = (env_steps as f64 / self.env_steps as f64).min(1.0);
         self.learning_rate * (end / self.learning_rate).powf(progress)
+    }
+
+    /// The demonstration episodes of a run seeded `seed` (see `demonstration_episodes`).
+    pub fn demonstrations(&self, seed: u64) -> Demonstrations {
+        Demonstrations {
+            share: self.demonstration_episodes,
+            noise: self.demonstration_noise,
+            seed,
+        }
     }
 
     /// Gradient steps due after `env_steps` environment steps.
@@ -270,6 +354,12 @@ impl LearningConfig {
             self.negative_td_weight.to_string(),
             "in (0, 1]",
         )?;
+        for (name, v) in [
+            ("learning.large_margin_weight", self.large_margin_weight),
+            ("learning.large_margin", self.large_margin),
+        ] {
+            check(v >= 0.0 && v.is_finite(), name, v.to_string(), "≥ 0")?;
+        }
         check(
             self.target_update >= 1,
             "learning.target_update",
@@ -285,6 +375,11 @@ impl LearningConfig {
             ),
             ("learning.eval_epsilon", self.eval_epsilon),
             ("learning.explore_slot_fraction", self.explore_slot_fraction),
+            (
+                "learning.demonstration_episodes",
+                self.demonstration_episodes,
+            ),
+            ("learning.demonstration_noise", self.demonstration_noise),
         ] {
             check((0.0..=1.0).contains(&v), name, v.to_string(), "in [0, 1]")?;
         }
@@ -318,6 +413,56 @@ impl LearningConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Demonstration episodes come in their configured share, the same for every caller with
+    /// the same seed, and differently under another seed.
+    #[test]
+    fn demonstration_episodes_are_a_seeded_share() {
+        let share = |fraction: f64, seed: u64| {
+            let d = LearningConfig {
+                demonstration_episodes: fraction,
+                ..LearningConfig::default()
+            }
+            .demonstrations(seed);
+            let picked: Vec<bool> = (0..4)
+                .flat_map(|arena| (0..2_500).map(move |e| (arena, e)))
+                .map(|(arena, e)| d.includes(arena, e))
+                .collect();
+            (picked.iter().filter(|&&d| d).count(), picked)
+        };
+        assert_eq!(share(0.0, 1).0, 0);
+        assert_eq!(share(1.0, 1).0, 10_000);
+        let (quarter, picked) = share(0.25, 1);
+        assert!((2_300..2_700).contains(&quarter), "{quarter} of 10,000");
+        assert_eq!(
+            picked,
+            share(0.25, 1).1,
+            "the same seed picks the same episodes"
+        );
+        assert_ne!(picked, share(0.25, 2).1, "another seed picks others");
+
+        let noisy = Demonstrations {
+            share: 0.5,
+            noise: 0.2,
+            seed: 1,
+        };
+        let (mut steps, mut chosen) = (0, 0);
+        for episode in (0..400).filter(|&e| noisy.includes(0, e)) {
+            for step in 0..100 {
+                steps += 1;
+                chosen += usize::from(noisy.demonstrates(0, episode, step));
+            }
+        }
+        let left = 1.0 - chosen as f64 / f64::from(steps);
+        assert!(
+            (left - 0.2).abs() < 0.02,
+            "{left} of the steps left to chance"
+        );
+        assert!(
+            (0..400).all(|e| noisy.includes(0, e) || !noisy.demonstrates(0, e, 3)),
+            "only a demonstration's steps are demonstrated"
+        );
+    }
 
     #[test]
     fn epsilon_decays_exponentially_then_holds() {

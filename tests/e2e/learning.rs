@@ -80,13 +80,36 @@ fn a_short_training_learns_pushes_weights_and_its_checkpoint_evaluates() {
 }
 
 /// The same with the agents' values decomposed (the replay groups an arena's three episodes,
-/// the loss mixes them) and hysteretic: the learner gets its joint samples through the real
-/// processes, and learns from them.
+/// the loss mixes them), hysteretic, and half the episodes flown by the slot heuristic as
+/// demonstrations: the learner gets its joint samples and the demonstrators' marks through the
+/// real processes, and learns from them.
 #[test]
-fn a_short_value_decomposed_hysteretic_training_learns_too() {
-    short_training_learns(
+fn a_short_value_decomposed_hysteretic_training_with_demonstrations_learns_too() {
+    let (_scratch, run) = short_training_learns(
         "learning-vdn",
-        "mixing = \"vdn\"\nnegative_td_weight = 0.5\n",
+        "mixing = \"vdn\"\nnegative_td_weight = 0.5\n\
+         demonstration_episodes = 0.5\nlarge_margin_weight = 1.0\n",
+    );
+    let received = scalars(&run, "transitions/received");
+    let demonstrated = scalars(&run, "transitions/demonstrated");
+    let (Some(&(_, received)), Some(&(_, demonstrated))) = (received.last(), demonstrated.last())
+    else {
+        panic!("no transition counts in the metrics");
+    };
+    let share = demonstrated / received;
+    // Whole episodes are picked, about 60 of them: the share is coarse.
+    assert!(
+        (0.2..0.8).contains(&share),
+        "{demonstrated} of {received} demonstrated"
+    );
+    // The demonstrator's episodes are logged apart from the policy's own.
+    let (own, flown) = (
+        scalars(&run, "episode/coverage").len(),
+        scalars(&run, "demonstration/coverage").len(),
+    );
+    assert!(
+        own > 0 && flown > 0,
+        "{own} own episodes, {flown} demonstrations"
     );
 }
 

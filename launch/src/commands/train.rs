@@ -231,6 +231,8 @@ async fn supervise(
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar.set_position(done_before);
+    // The policy's own episodes, not the demonstrator's.
+    let demonstrations = experiment.demonstrations();
     let mut recent: VecDeque<(f64, f64)> = VecDeque::new();
     let mut violations = 0u64;
     let started = Instant::now();
@@ -240,6 +242,9 @@ async fn supervise(
                 for e in list {
                     bar.inc(u64::from(e.decision_steps));
                     violations += u64::from(e.safety_violations);
+                    if demonstrations.includes(usize::from(e.arena), e.episode) {
+                        continue;
+                    }
                     recent.push_back((e.episode_return, e.coverage));
                     if recent.len() > 100 {
                         recent.pop_front();
