@@ -5,10 +5,17 @@
 # Q-network and running Algorithm 1 peer to peer with its neighbours, on 100 episodes training
 # never saw. Prints per-episode lines and the paper's table row.
 # Extra arguments go to `swarmbridge eval` (e.g. --episodes 20, --json out.json).
+# SWARMBRIDGE_POLICY names another shipped policy (experiments/NAME.toml with checkpoints/NAME):
+# approach-a-vdn, or approach-a-demo (learned with the slot heuristic's demonstrations).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/setup.sh
 
 cargo build --release --locked --workspace --bins
-exec target/release/swarmbridge eval --experiment experiments/approach-a.toml \
-  --checkpoint checkpoints/approach-a "$@"
+policy="${SWARMBRIDGE_POLICY:-approach-a}"
+if [[ ! -f "experiments/$policy.toml" || ! -d "checkpoints/$policy" ]]; then
+  echo "no shipped policy '$policy' (need experiments/$policy.toml and checkpoints/$policy)" >&2
+  exit 2
+fi
+exec target/release/swarmbridge eval --experiment "experiments/$policy.toml" \
+  --checkpoint "checkpoints/$policy" "$@"

@@ -237,13 +237,13 @@ mod tests {
     use super::*;
     use swarmbridge_task::experiment::Experiment;
 
-    /// The shipped checkpoints (the one the main job evaluates, and VDN's) load into the
-    /// network their experiments describe: a change of the observation or the network that would
-    /// break them fails here, not in a demo.
+    /// The shipped checkpoints (the one the main job evaluates by default, and the other two it
+    /// can) load into the network their experiments describe: a change of the observation or the
+    /// network that would break them fails here, not in a demo.
     #[test]
     fn the_shipped_checkpoints_fit_their_experiments() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-        for name in ["approach-a", "approach-a-vdn"] {
+        for name in ["approach-a", "approach-a-vdn", "approach-a-demo"] {
             let experiment = Experiment::load(&root.join(format!("experiments/{name}.toml")))
                 .unwrap_or_else(|e| panic!("{e}"));
             let layout = ObservationLayout::new(&experiment.task);
