@@ -1,0 +1,145 @@
+//! `swarmbridge audit RECORDING`: a recording (`swarmbridge run --record`, docs/recording.md)
+//! audited again, episode by episode, with its own model and task and the same audit the world
+//! runs; optionally each episode's tracks drawn as SVG.
+//!
+//! With frames after every integration step (`--record-every integration`) the audit is the
+//! world's own, to the bit; with frames at decision steps only it samples their ends.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+use swarmbridge_dashboard::report::{Series, line_chart};
+use swarmbridge_sim::recording::{EpisodeAudit, Frame, RecordEvery, RecordingReader, reaudit};
+use swarmbridge_uav::state::idx;
+
+/// Arguments of `swarmbridge audit`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A recording (JSON lines) written by `swarmbridge run --record` or `sb-world --record`.
+    recording: PathBuf,
+    /// Write the audit of every episode as JSON to this file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Draw each episode's UAV and target tracks (normalized arena units) as
+    /// `arena<A>-episode<E>.svg` in this directory.
+    #[arg(long, value_name = "DIR")]
+    plot: Option<PathBuf>,
+}
+
+/// What `--json` writes.
+#[derive(Debug, Serialize)]
+struct AuditReport<'a> {
+    recording: &'a Path,
+    every: RecordEvery,
+    experiment: &'a str,
+    safety_violations: usize,
+    episodes: &'a [EpisodeAudit],
+}
+
+fn open(path: &Path) -> Result<RecordingReader<BufReader<File>>> {
+    let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    RecordingReader::new(BufReader::new(file))
+        .with_context(|| format!("reading {}", path.display()))
+}
+
+/// Runs the command.
+pub fn run(args: &Args) -> Result<()> {
+    let recording = open(&args.recording)?;
+    let header = recording.header.clone();
+    let episodes =
+        reaudit(recording).with_context(|| format!("auditing {}", args.recording.display()))?;
+    println!(
+        "{}: experiment {}, {} agents, frames every {} step",
+        args.recording.display(),
+        header.experiment.name,
+        header.experiment.task.agents,
+        header.every
+    );
+    for e in &episodes {
+        let a = &e.audit;
+        println!(
+            "arena {:>2} episode {:>3}: frames {:>6}  coverage {:5.1}%  violations {} (sets {}, \
+             collisions {}, outside E_c {})  min distance {:.3} m",
+            e.arena,
+            e.episode,
+            e.frames,
+            e.coverage_pct,
+            a.violations(),
+            a.set_conflicts,
+            a.collisions,
+            a.outside_outer,
+            a.min_distance_m
+        );
+    }
+    let violations = episodes.iter().map(|e| e.audit.violations()).sum();
+    let min_distance = episodes
+        .iter()
+        .map(|e| e.audit.min_distance_m)
+        .fold(f64::INFINITY, f64::min);
+    println!(
+        "episodes {}  frames {}  safety violations {violations}  min distance {min_distance:.3} m",
+        episodes.len(),
+        episodes.iter().map(|e| e.frames).sum::<usize>()
+    );
+    if header.every == RecordEvery::Decision {
+        println!(
+            "(frames at decision steps only: the audit samples their ends; record with \
+             --record-every integration for the world's full audit)"
+        );
+    }
+    if let Some(path) = &args.json {
+        let report = AuditReport {
+            recording: &args.recording,
+            every: header.every,
+            experiment: &header.experiment.name,
+            safety_violations: violations,
+            episodes: &episodes,
+        };
+        std::fs::write(path, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(dir) = &args.plot {
+        plot(&args.recording, dir, header.experiment.task.arena_scale_m)?;
+    }
+    Ok(())
+}
+
+/// One SVG per episode: every UAV's track and both targets', from the recording's frames.
+fn plot(recording: &Path, dir: &Path, arena_scale_m: f64) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut tracks: BTreeMap<(u16, u32), Vec<Series>> = BTreeMap::new();
+    for frame in open(recording)? {
+        let frame: Frame = frame.with_context(|| format!("reading {}", recording.display()))?;
+        let series = tracks
+            .entry((frame.arena, frame.episode))
+            .or_insert_with(|| {
+                let uavs = (0..frame.states.len()).map(|i| format!("UAV {i}"));
+                uavs.chain(["T1".to_owned(), "T2".to_owned()])
+                    .map(|label| Series {
+                        label,
+                        points: Vec::new(),
+                    })
+                    .collect()
+            });
+        let positions = frame
+            .states
+            .iter()
+            .map(|x| (x[idx::X] / arena_scale_m, x[idx::Y] / arena_scale_m))
+            .chain(frame.targets.iter().map(|t| (t[0], t[1])));
+        for (s, p) in series.iter_mut().zip(positions) {
+            s.points.push(p);
+        }
+    }
+    for ((arena, episode), series) in &tracks {
+        let path = dir.join(format!("arena{arena}-episode{episode}.svg"));
+        let title = format!("arena {arena}, episode {episode}: tracks");
+        std::fs::write(&path, line_chart(&title, "x", "y", series))
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    eprintln!("{} episode plots in {}", tracks.len(), dir.display());
+    Ok(())
+}

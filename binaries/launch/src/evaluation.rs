@@ -1,0 +1,111 @@
+//! Evaluating a checkpoint through the full swarm (world and N agents as processes, Algorithm 1
+//! peer to peer), on episodes whose seeds training never used, with the filter on, on the same
+//! task for every approach: what `eval` and `train`'s closing evaluation share.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use swarmbridge_experiment::{Experiment, PolicyKind};
+
+use crate::runs::{RunSummary, describe, run_swarm};
+use crate::swarm::SwarmSpec;
+
+/// The evaluation variant of a training experiment: greedy learned policy, filter on, `episodes`
+/// episodes from the evaluation seed, and neither the trigger penalty nor truncation: those shape
+/// approach-b's and -c's training (DESIGN §7), while every approach is evaluated on the same
+/// full-length episodes and the same team reward, so that coverage, interventions and return
+/// compare. Refuses if any evaluation episode's seed is one training used (training runs at most
+/// `learning.env_steps` episodes from `run.seed`).
+pub fn evaluation_of(training: &Experiment, episodes: usize) -> Result<Experiment> {
+    let mut e = training.clone();
+    e.policy = PolicyKind::Learned;
+    e.task.filter.enabled = true;
+    e.task.filter.trigger_penalty = 0.0;
+    e.task.filter.truncate_on_trigger = false;
+    e.run.seed = training.learning.eval_seed;
+    e.run.episodes = episodes;
+    e.run.first_episode = 0;
+    e.validate()?;
+    let mut train = training.clone();
+    train.run.episodes = usize::try_from(training.learning.env_steps)?;
+    let trained: HashSet<u64> = (0..train.run.arenas)
+        .flat_map(|a| (0..train.episodes_of_arena(a)).map(move |k| (a, k)))
+        .map(|(a, k)| train.episode_seed(a, train.run.first_episode + k))
+        .collect();
+    let clash = (0..e.run.arenas)
+        .flat_map(|a| (0..e.episodes_of_arena(a)).map(move |k| (a, k)))
+        .filter(|&(a, k)| trained.contains(&e.episode_seed(a, k)))
+        .count();
+    if clash > 0 {
+        bail!(
+            "{clash} evaluation episodes would reuse training seeds: choose another learning.eval_seed"
+        );
+    }
+    Ok(e)
+}
+
+/// Evaluates the checkpoint in `checkpoint` of a training experiment through the full swarm.
+pub async fn evaluate(
+    training: &Experiment,
+    checkpoint: &Path,
+    episodes: usize,
+    log_dir: PathBuf,
+    lease_ms: u64,
+    world_args: Vec<String>,
+) -> Result<RunSummary> {
+    let experiment = evaluation_of(training, episodes)?;
+    let design = experiment.design()?;
+    design.check_assumption1(experiment.task.radio_range_m())?;
+    swarmbridge_qnet::checkpoint::load_state(checkpoint)
+        .with_context(|| format!("{} is not a checkpoint directory", checkpoint.display()))?;
+    let checkpoint = std::fs::canonicalize(checkpoint)
+        .with_context(|| format!("locating {}", checkpoint.display()))?;
+    let file = log_dir.join("eval-experiment.toml");
+    experiment.write_self_contained(&file)?;
+    let spec = SwarmSpec {
+        lease_ms,
+        world_args,
+        agent_args: vec!["--checkpoint".to_owned(), checkpoint.display().to_string()],
+        ..SwarmSpec::new(Some(file), experiment.task.agents, log_dir)?
+    };
+    eprintln!(
+        "evaluating {} on {}: {episodes} episodes, greedy, logs in {}",
+        checkpoint.display(),
+        describe(&experiment),
+        spec.log_dir.display()
+    );
+    let mut summary = run_swarm(&spec, episodes, false).await?;
+    summary.experiment.clone_from(&experiment.name);
+    Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn evaluation_seeds_are_disjoint_from_training() {
+        let mut training = Experiment::default();
+        training.learning.env_steps = 20_000;
+        training.run.arenas = 8;
+        assert!(evaluation_of(&training, 100).is_ok());
+        training.learning.eval_seed = training.run.seed;
+        let err = evaluation_of(&training, 100).unwrap_err().to_string();
+        assert!(err.contains("reuse training seeds"), "{err}");
+    }
+
+    #[test]
+    #[allow(clippy::float_cmp)] // the penalty is assigned, not computed
+    fn approach_c_is_evaluated_on_the_full_task() {
+        let mut training = Experiment::default();
+        training.task.filter.enabled = false;
+        training.task.filter.trigger_penalty = -10.0;
+        training.task.filter.truncate_on_trigger = true;
+        let e = evaluation_of(&training, 10).unwrap();
+        assert!(e.task.filter.enabled);
+        assert_eq!(e.task.filter.trigger_penalty, 0.0);
+        assert!(!e.task.filter.truncate_on_trigger);
+        assert_eq!(e.task.observation, training.task.observation);
+    }
+}

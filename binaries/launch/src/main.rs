@@ -1,0 +1,74 @@
+//! `swarmbridge`: the user-facing command line of the swarmbridge system.
+
+use swarmbridge_launch::commands;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Safety-aware multi-agent RL on UAV swarms: design models, run, train, evaluate and benchmark
+/// swarms, and report results.
+#[derive(Debug, Parser)]
+#[command(name = "swarmbridge", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Design a UAV model's controller and invariant sets, check them, and print the result.
+    Model(commands::model::Args),
+    /// Spawn a world and N agents as processes, supervise them, and report every episode.
+    Run(commands::run::Args),
+    /// Measure DESIGN §8's figures: Zenoh and lock latencies, decision steps per second.
+    Bench(commands::bench::Args),
+    /// Train the shared Q-network: spawn a world, N agents and a learner; then evaluate.
+    Train(commands::train::Args),
+    /// Evaluate a checkpoint's greedy policy through the full swarm on unseen episodes.
+    Eval(commands::eval::Args),
+    /// The table (Markdown) and training curves (SVG) of the given runs.
+    Report(commands::report::Args),
+    /// Audit a recording again (`run --record`), episode by episode; optionally plot its tracks.
+    Audit(commands::audit::Args),
+}
+
+/// Runs an async command on a multi-threaded runtime (Zenoh needs one).
+fn block_on<F: Future<Output = anyhow::Result<()>>>(f: F) -> anyhow::Result<()> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?
+        .block_on(f)
+}
+
+/// Exit code of a refused input (invalid model, violated assumption), as for a usage error.
+const EXIT_REFUSED: u8 = 2;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    swarmbridge_bus::init_logging();
+    let result = match cli.command {
+        Command::Model(args) => commands::model::run(&args),
+        Command::Run(args) => block_on(commands::run::run(&args)),
+        Command::Bench(args) => block_on(commands::bench::run(&args)),
+        Command::Train(args) => block_on(commands::train::run(&args)),
+        Command::Eval(args) => block_on(commands::eval::run(&args)),
+        Command::Report(args) => commands::report::run(&args),
+        Command::Audit(args) => commands::audit::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            if err.downcast_ref::<swarmbridge_uav::DesignError>().is_some()
+                || err
+                    .downcast_ref::<swarmbridge_experiment::ExperimentError>()
+                    .is_some()
+            {
+                ExitCode::from(EXIT_REFUSED)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}

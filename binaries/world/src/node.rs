@@ -1,0 +1,356 @@
+//! The world process's I/O shell: Zenoh in, [`ArenaRunner`]s in the middle, Zenoh out.
+
+use std::collections::BTreeMap;
+use std::io::BufWriter;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use swarmbridge_bus::Bus;
+use swarmbridge_experiment::{Clock, Experiment};
+use swarmbridge_protocol::keys::Keys;
+use swarmbridge_protocol::learning::{Pace, Progress};
+use swarmbridge_protocol::lock::AgentId;
+use swarmbridge_protocol::swarm::{AgentToWorld, ArenaEvent, Control, Report, WorldToAgent};
+use swarmbridge_sim::recording::{Header, RecordEvery, RecordingWriter};
+use swarmbridge_task::arena::Arena;
+use swarmbridge_uav::Design;
+
+use crate::liveness::Liveness;
+use crate::runner::{ArenaRunner, advance_lockstep};
+
+/// How long the world waits for every agent to appear before giving up.
+const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
+/// A world held by its learner's pace this long says so in its log (and again after as long).
+const HELD_LONG: Duration = Duration::from_secs(10);
+/// How often a held world repeats its unchanged progress to the learner.
+const PROGRESS_REPEAT: Duration = Duration::from_millis(500);
+
+/// Where and how often the world records its arenas (DESIGN §6, `docs/recording.md`).
+#[derive(Debug, Clone)]
+pub struct RecordTo {
+    /// The recording's file (created, or replaced).
+    pub path: PathBuf,
+    /// The frame rate.
+    pub every: RecordEvery,
+}
+
+/// An open recording.
+struct Recorder {
+    writer: RecordingWriter<BufWriter<std::fs::File>>,
+    path: PathBuf,
+}
+
+impl Recorder {
+    fn create(to: &RecordTo, header: &Header) -> Result<Self> {
+        let file = std::fs::File::create(&to.path)
+            .with_context(|| format!("creating the recording {}", to.path.display()))?;
+        let writer = RecordingWriter::new(BufWriter::new(file), header)
+            .with_context(|| format!("writing {}", to.path.display()))?;
+        Ok(Self {
+            writer,
+            path: to.path.clone(),
+        })
+    }
+
+    /// Writes the frames the arenas kept. Plain blocking writes on the runtime's thread: they go
+    /// to a buffer, and the world's loop is the only task of this process that could wait.
+    fn write(&mut self, runners: &mut [ArenaRunner]) -> Result<()> {
+        for frame in runners.iter_mut().flat_map(ArenaRunner::take_frames) {
+            self.writer
+                .write(&frame)
+                .with_context(|| format!("writing {}", self.path.display()))?;
+        }
+        Ok(())
+    }
+
+    fn finish(mut self, runners: &mut [ArenaRunner]) -> Result<()> {
+        self.write(runners)?;
+        self.writer
+            .flush()
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+}
+
+/// Runs an experiment's arenas to completion over the bus, recording them if asked.
+pub async fn run(
+    bus: &Bus,
+    keys: &Keys,
+    experiment: &Experiment,
+    record: Option<&RecordTo>,
+) -> Result<()> {
+    let n = experiment.task.agents;
+    let model = experiment.model_config()?;
+    let design = Design::new(model.clone())?;
+    let mut runners = Vec::with_capacity(experiment.run.arenas);
+    for a in 0..experiment.run.arenas {
+        let arena =
+            Arena::new(experiment.task.clone(), design.clone()).context("building an arena")?;
+        let mut runner = ArenaRunner::new(a as u16, arena, experiment);
+        if let Some(to) = record {
+            runner.record(to.every);
+        }
+        runners.push(runner);
+    }
+    let mut recorder = record
+        .map(|to| Recorder::create(to, &Header::new(experiment, model, &design, to.every)))
+        .transpose()?;
+
+    let _token = bus.token(&keys.alive_world()).await?;
+    let mut inbox = bus.subscribe::<AgentToWorld>(&keys.world_inbox()).await?;
+    let mut control = bus.subscribe::<Control>(&keys.control()).await?;
+    let mut alive = bus.watch(&keys.alive_agents()).await?;
+    let mut pace = bus.subscribe::<Pace>(&keys.pace()).await?;
+    let mut learner_alive = bus.watch(&keys.alive_learner()).await?;
+    // Environment steps a training's learner lets us reach; `None`: nobody to wait for.
+    let mut allowance: Option<u64> = None;
+
+    // Wait for every agent's liveliness token: before that, its subscription may not be declared.
+    let mut present = vec![false; n];
+    let deadline = tokio::time::Instant::now() + STARTUP_TIMEOUT;
+    while present.iter().any(|p| !p) {
+        match tokio::time::timeout_at(deadline, alive.recv()).await {
+            Ok(Some((key, up))) => {
+                if let Some(i) = Keys::trailing_agent(&key)
+                    .map(usize::from)
+                    .filter(|&i| i < n)
+                {
+                    present[i] = up;
+                }
+            }
+            Ok(None) => bail!("the Zenoh session closed during start-up"),
+            Err(_) => {
+                let missing: Vec<usize> = (0..n).filter(|&i| !present[i]).collect();
+                bail!("agents {missing:?} did not appear within {STARTUP_TIMEOUT:?}");
+            }
+        }
+    }
+    tracing::info!(
+        agents = n,
+        arenas = runners.len(),
+        "every agent is present; starting"
+    );
+
+    let started = Instant::now();
+    let now_us = || started.elapsed().as_micros() as u64;
+    let mut events: Vec<(AgentId, ArenaEvent)> = Vec::new();
+    let mut reports = Vec::new();
+    let mut liveness = Liveness::new(n, experiment.run.reply_timeout_ms * 1000);
+    let mut held_since: Option<Instant> = None;
+    let mut last_held_log = Instant::now();
+    // The progress last told to the learner while held, and when.
+    let mut held_told: Option<(u64, Instant)> = None;
+
+    let realtime = experiment.run.clock == Clock::Realtime;
+    let mut ticker = tokio::time::interval(Duration::from_secs_f64(
+        design.dt() / experiment.run.realtime_speed,
+    ));
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+
+    for r in &mut runners {
+        r.start(experiment, &mut events);
+    }
+    loop {
+        if !realtime {
+            advance_lockstep(
+                &mut runners,
+                allowance,
+                experiment,
+                &mut events,
+                &mut reports,
+            );
+        }
+        if let Some(r) = &mut recorder {
+            r.write(&mut runners)?;
+        }
+        send_events(bus, keys, &mut events, &mut liveness, now_us()).await?;
+        if !reports.is_empty() {
+            bus.put(
+                &keys.report(),
+                &Report::Episodes(std::mem::take(&mut reports)),
+            )
+            .await?;
+        }
+        if runners.iter().all(ArenaRunner::finished) {
+            break;
+        }
+        let simulated: u64 = runners.iter().map(ArenaRunner::decision_steps).sum();
+        if allowance.is_some_and(|a| simulated >= a) {
+            // Said again while held: a progress lost under congestion must not hold us for good.
+            if held_told
+                .is_none_or(|(steps, at)| steps != simulated || at.elapsed() >= PROGRESS_REPEAT)
+            {
+                bus.put(
+                    &keys.progress(),
+                    &Progress {
+                        env_steps: simulated,
+                    },
+                )
+                .await?;
+                held_told = Some((simulated, Instant::now()));
+            }
+            // Held most of the time in a training whose learner sets the pace: only a long hold
+            // is news.
+            let since = *held_since.get_or_insert_with(Instant::now);
+            if since.elapsed() >= HELD_LONG && last_held_log.elapsed() >= HELD_LONG {
+                tracing::warn!(simulated, ?allowance, held_for = ?since.elapsed(), "held by the learner's pace");
+                last_held_log = Instant::now();
+            }
+        } else {
+            held_since = None;
+        }
+        // In real time nothing waits for replies, so nothing times out.
+        let wait_until = if realtime {
+            None
+        } else {
+            liveness
+                .next_deadline()
+                .map(|us| started + Duration::from_micros(us))
+        };
+        tokio::select! {
+            _ = ticker.tick(), if realtime => {
+                for r in &mut runners {
+                    r.step_realtime(experiment, &mut events, &mut reports);
+                }
+            }
+            message = inbox.recv() => {
+                let Some((key, batch)) = message else { bail!("the Zenoh session closed") };
+                apply(&mut runners, &key, &batch, &mut liveness, now_us());
+                // Take every reply already here before advancing: one round serves them all.
+                while let Some((key, batch)) = inbox.try_recv() {
+                    apply(&mut runners, &key, &batch, &mut liveness, now_us());
+                }
+            }
+            Some((_, p)) = pace.recv() => {
+                allowance = Some(allowance.map_or(p.env_steps, |a| a.max(p.env_steps)));
+            }
+            Some((_, up)) = learner_alive.recv() => {
+                // A learner that is gone paces nobody (its launcher decides what happens next).
+                if !up {
+                    allowance = None;
+                }
+            }
+            change = alive.recv() => {
+                if let Some((key, false)) = change
+                    && let Some(i) = Keys::trailing_agent(&key).map(usize::from).filter(|&i| i < n)
+                {
+                    tracing::warn!(agent = i, "agent lost (liveliness); releasing it");
+                    liveness.lost(i);
+                    release(&mut runners, i);
+                }
+            }
+            command = control.recv() => {
+                if matches!(command, Some((_, Control::Shutdown)) | None) {
+                    tracing::info!("shutdown requested");
+                    return recorder.map_or(Ok(()), |r| r.finish(&mut runners));
+                }
+            }
+            () = sleep_until(wait_until) => {
+                for i in liveness.expire(now_us()) {
+                    tracing::warn!(
+                        agent = i,
+                        reply_timeout_ms = experiment.run.reply_timeout_ms,
+                        "agent silent; releasing it"
+                    );
+                    release(&mut runners, i);
+                }
+            }
+        }
+    }
+    if let Some(r) = recorder {
+        r.finish(&mut runners)?;
+    }
+    let steps: u64 = runners.iter().map(ArenaRunner::decision_steps).sum();
+    let rate = steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
+    tracing::info!(decision_steps = steps, rate, "every episode has run");
+    // Before `Done`, so that a learner counts every step even if their transitions were lost.
+    bus.put(&keys.progress(), &Progress { env_steps: steps })
+        .await?;
+    bus.put(
+        &keys.report(),
+        &Report::Done {
+            decision_steps_per_s: rate,
+        },
+    )
+    .await?;
+    Ok(())
+}
+
+async fn sleep_until(at: Option<Instant>) {
+    match at {
+        Some(t) => tokio::time::sleep_until(t.into()).await,
+        None => std::future::pending().await,
+    }
+}
+
+async fn send_events(
+    bus: &Bus,
+    keys: &Keys,
+    events: &mut Vec<(AgentId, ArenaEvent)>,
+    liveness: &mut Liveness,
+    now_us: u64,
+) -> Result<()> {
+    if events.is_empty() {
+        return Ok(());
+    }
+    let mut per_agent: BTreeMap<AgentId, Vec<ArenaEvent>> = BTreeMap::new();
+    for (agent, event) in events.drain(..) {
+        per_agent.entry(agent).or_default().push(event);
+    }
+    for (agent, events) in per_agent {
+        liveness.asked(usize::from(agent), now_us);
+        bus.put(&keys.agent_from_world(agent), &WorldToAgent { events })
+            .await?;
+    }
+    Ok(())
+}
+
+fn apply(
+    runners: &mut [ArenaRunner],
+    key: &str,
+    batch: &AgentToWorld,
+    liveness: &mut Liveness,
+    now_us: u64,
+) {
+    let n = runners.first().map_or(0, |r| r.arena().config().agents);
+    let Some(agent) = Keys::trailing_agent(key)
+        .map(usize::from)
+        .filter(|&i| i < n)
+    else {
+        tracing::warn!(%key, "reply from an unknown agent; dropped");
+        return;
+    };
+    for reply in &batch.replies {
+        match runners.get_mut(usize::from(reply.arena)) {
+            Some(r) => {
+                if !r.apply(agent, reply) {
+                    tracing::debug!(
+                        agent,
+                        arena = reply.arena,
+                        seq = reply.seq,
+                        "stale reply ignored"
+                    );
+                }
+            }
+            None => tracing::warn!(
+                agent,
+                arena = reply.arena,
+                "reply for an unknown arena; dropped"
+            ),
+        }
+    }
+    let still_owes = runners.iter().any(|r| r.waiting_for(agent));
+    if liveness.heard(agent, now_us, still_owes) {
+        tracing::info!(agent, "agent heard from again");
+        for r in runners.iter_mut() {
+            r.set_responsive(agent);
+        }
+    }
+}
+
+/// Stops waiting for `agent` in every arena: its UAV keeps its setpoint.
+fn release(runners: &mut [ArenaRunner], agent: usize) {
+    for r in runners.iter_mut() {
+        r.release(agent);
+    }
+}

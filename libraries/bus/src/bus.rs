@@ -1,0 +1,148 @@
+//! Typed messaging over a Zenoh session: what every process puts and subscribes to.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use swarmbridge_protocol::{Message, decode, encode};
+use tokio::sync::mpsc;
+use zenoh::qos::CongestionControl;
+
+use crate::config::BusConfig;
+use crate::error::{BusError, zenoh_err};
+
+/// Message counts of one process: nothing is dropped without being counted.
+#[derive(Debug, Default)]
+pub struct Counters {
+    sent: AtomicU64,
+    received: AtomicU64,
+    dropped: AtomicU64,
+}
+
+/// A snapshot of [`Counters`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CountSnapshot {
+    /// Messages put.
+    pub sent: u64,
+    /// Messages received and decoded.
+    pub received: u64,
+    /// Messages received and dropped (malformed, oversized, wrong version or kind, invalid).
+    pub dropped: u64,
+}
+
+impl Counters {
+    /// The counts now.
+    pub fn snapshot(&self) -> CountSnapshot {
+        CountSnapshot {
+            sent: self.sent.load(Ordering::Relaxed),
+            received: self.received.load(Ordering::Relaxed),
+            dropped: self.dropped.load(Ordering::Relaxed),
+        }
+    }
+}
+
+/// An open Zenoh session with typed messaging.
+#[derive(Clone)]
+pub struct Bus {
+    pub(crate) session: zenoh::Session,
+    counters: Arc<Counters>,
+}
+
+impl Bus {
+    /// Opens a session.
+    pub async fn open(config: &BusConfig) -> Result<Self, BusError> {
+        let session = zenoh::open(config.to_zenoh()?).await.map_err(zenoh_err)?;
+        Ok(Self {
+            session,
+            counters: Arc::default(),
+        })
+    }
+
+    /// The underlying session, for what this shell does not wrap (queries, admin space).
+    pub fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+
+    /// This process's message counts.
+    pub fn counters(&self) -> &Arc<Counters> {
+        &self.counters
+    }
+
+    /// Encodes and puts a message. Blocking congestion control: the swarm's messages are small and
+    /// each one matters (a lost grant only stalls, but a lost setpoint report stalls a lockstep).
+    pub async fn put<M: Message>(&self, key: &str, message: &M) -> Result<(), BusError> {
+        let bytes = encode(message).map_err(|source| BusError::Encode {
+            key: key.to_owned(),
+            source,
+        })?;
+        self.put_raw(key, bytes).await
+    }
+
+    /// Puts raw bytes: for forwarding and for fault-injection tools.
+    pub async fn put_raw(&self, key: &str, bytes: Vec<u8>) -> Result<(), BusError> {
+        self.session
+            .put(key, bytes)
+            .congestion_control(CongestionControl::Block)
+            // Express: sent at once rather than held for batching; every message here is on the
+            // critical path of a lockstep round.
+            .express(true)
+            .await
+            .map_err(zenoh_err)?;
+        self.counters.sent.fetch_add(1, Ordering::Relaxed);
+        Ok(())
+    }
+
+    /// Subscribes to a key expression and decodes what arrives as `M`.
+    pub async fn subscribe<M: Message + Send + 'static>(
+        &self,
+        key_expr: &str,
+    ) -> Result<Inbox<M>, BusError> {
+        let (tx, rx) = mpsc::unbounded_channel();
+        let counters = Arc::clone(&self.counters);
+        let subscriber = self
+            .session
+            .declare_subscriber(key_expr)
+            .callback(move |sample| {
+                let key = sample.key_expr().as_str();
+                match decode::<M>(&sample.payload().to_bytes()) {
+                    Ok(message) => {
+                        counters.received.fetch_add(1, Ordering::Relaxed);
+                        // A closed receiver means the process is shutting down.
+                        let _ = tx.send((key.to_owned(), message));
+                    }
+                    Err(error) => {
+                        counters.dropped.fetch_add(1, Ordering::Relaxed);
+                        tracing::warn!(%key, %error, "dropped a bad message");
+                    }
+                }
+            })
+            .await
+            .map_err(zenoh_err)?;
+        Ok(Inbox {
+            rx,
+            _subscriber: subscriber,
+        })
+    }
+
+    /// Closes the session, flushing what was put.
+    pub async fn close(self) -> Result<(), BusError> {
+        self.session.close().await.map_err(zenoh_err)
+    }
+}
+
+/// Decoded messages arriving on a subscription, with the key each came on.
+pub struct Inbox<M> {
+    rx: mpsc::UnboundedReceiver<(String, M)>,
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+}
+
+impl<M> Inbox<M> {
+    /// The next message, or `None` once the session is closed.
+    pub async fn recv(&mut self) -> Option<(String, M)> {
+        self.rx.recv().await
+    }
+
+    /// A message if one is already waiting.
+    pub fn try_recv(&mut self) -> Option<(String, M)> {
+        self.rx.try_recv().ok()
+    }
+}
