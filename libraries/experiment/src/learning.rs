@@ -202,165 +202,88 @@ impl LearningConfig {
 
     /// Checks every field; the first out of range is named.
     pub fn validate(&self) -> Result<(), OutOfRange> {
-        let positive = |v: f64| v > 0.0 && v.is_finite();
-        let share = |v: f64| (0.0..=1.0).contains(&v);
-        let margin = |v: f64| v >= 0.0 && v.is_finite();
-        let rate_end = self
-            .learning_rate_end
-            .is_none_or(|end| end > 0.0 && end <= self.learning_rate);
-        let checks: [(bool, &'static str, String, &'static str); 24] = [
+        let positive = [
+            ("learning.learning_rate", self.learning_rate),
             (
-                self.env_steps > 0,
-                "learning.env_steps",
-                self.env_steps.to_string(),
-                "> 0",
-            ),
-            (
-                positive(self.learning_rate),
-                "learning.learning_rate",
-                self.learning_rate.to_string(),
-                "> 0",
-            ),
-            (
-                rate_end,
-                "learning.learning_rate_end",
-                self.learning_rate_end
-                    .map_or_else(String::new, |end| end.to_string()),
-                "in (0, learning_rate]",
-            ),
-            (
-                share(self.gamma),
-                "learning.gamma",
-                self.gamma.to_string(),
-                "in [0, 1]",
-            ),
-            (
-                self.n_step >= 1,
-                "learning.n_step",
-                self.n_step.to_string(),
-                "≥ 1",
-            ),
-            (
-                self.train_steps >= 1,
-                "learning.train_steps",
-                self.train_steps.to_string(),
-                "≥ 1",
-            ),
-            (
-                self.batch_size >= 1,
-                "learning.batch_size",
-                self.batch_size.to_string(),
-                "≥ 1",
-            ),
-            (
-                self.mixer_embed >= 1,
-                "learning.mixer_embed",
-                self.mixer_embed.to_string(),
-                "≥ 1",
-            ),
-            (
-                self.replay_capacity >= 1000,
-                "learning.replay_capacity",
-                self.replay_capacity.to_string(),
-                "≥ 1000",
-            ),
-            (
-                positive(self.env_steps_per_gradient_step),
                 "learning.env_steps_per_gradient_step",
-                self.env_steps_per_gradient_step.to_string(),
-                "> 0",
+                self.env_steps_per_gradient_step,
             ),
-            (
-                self.negative_td_weight > 0.0 && self.negative_td_weight <= 1.0,
-                "learning.negative_td_weight",
-                self.negative_td_weight.to_string(),
-                "in (0, 1]",
-            ),
-            (
-                margin(self.large_margin_weight),
-                "learning.large_margin_weight",
-                self.large_margin_weight.to_string(),
-                "≥ 0",
-            ),
-            (
-                margin(self.large_margin),
-                "learning.large_margin",
-                self.large_margin.to_string(),
-                "≥ 0",
-            ),
-            (
-                self.target_update >= 1,
-                "learning.target_update",
-                self.target_update.to_string(),
-                "≥ 1",
-            ),
-            (
-                share(self.epsilon_start),
-                "learning.epsilon_start",
-                self.epsilon_start.to_string(),
-                "in [0, 1]",
-            ),
-            (
-                share(self.epsilon_end)
-                    && self.epsilon_end > 0.0
-                    && self.epsilon_end <= self.epsilon_start,
-                "learning.epsilon_end",
-                self.epsilon_end.to_string(),
-                "in (0, epsilon_start]",
-            ),
-            (
-                share(self.epsilon_decay_fraction),
-                "learning.epsilon_decay_fraction",
-                self.epsilon_decay_fraction.to_string(),
-                "in [0, 1]",
-            ),
-            (
-                share(self.eval_epsilon),
-                "learning.eval_epsilon",
-                self.eval_epsilon.to_string(),
-                "in [0, 1]",
-            ),
-            (
-                share(self.explore_slot_fraction),
-                "learning.explore_slot_fraction",
-                self.explore_slot_fraction.to_string(),
-                "in [0, 1]",
-            ),
-            (
-                share(self.demonstration_episodes),
-                "learning.demonstration_episodes",
-                self.demonstration_episodes.to_string(),
-                "in [0, 1]",
-            ),
-            (
-                share(self.demonstration_noise),
-                "learning.demonstration_noise",
-                self.demonstration_noise.to_string(),
-                "in [0, 1]",
-            ),
-            (
-                self.weights_every >= 1,
-                "learning.weights_every",
-                self.weights_every.to_string(),
-                "≥ 1",
-            ),
-            (
-                self.checkpoint_every >= 1,
-                "learning.checkpoint_every",
-                self.checkpoint_every.to_string(),
-                "≥ 1",
-            ),
-            (
-                positive(self.reward_scale),
-                "learning.reward_scale",
-                self.reward_scale.to_string(),
-                "> 0",
-            ),
+            ("learning.reward_scale", self.reward_scale),
         ];
-        checks
-            .into_iter()
-            .find(|check| !check.0)
-            .map_or(Ok(()), |(_, name, value, bound)| Err((name, value, bound)))
+        let shares = [
+            ("learning.gamma", self.gamma),
+            ("learning.epsilon_start", self.epsilon_start),
+            (
+                "learning.epsilon_decay_fraction",
+                self.epsilon_decay_fraction,
+            ),
+            ("learning.eval_epsilon", self.eval_epsilon),
+            ("learning.explore_slot_fraction", self.explore_slot_fraction),
+            (
+                "learning.demonstration_episodes",
+                self.demonstration_episodes,
+            ),
+            ("learning.demonstration_noise", self.demonstration_noise),
+        ];
+        let margins = [
+            ("learning.large_margin_weight", self.large_margin_weight),
+            ("learning.large_margin", self.large_margin),
+        ];
+        let counts = [
+            ("learning.env_steps", self.env_steps),
+            ("learning.n_step", self.n_step as u64),
+            ("learning.train_steps", self.train_steps as u64),
+            ("learning.batch_size", self.batch_size as u64),
+            ("learning.mixer_embed", self.mixer_embed as u64),
+            ("learning.target_update", self.target_update),
+            ("learning.weights_every", self.weights_every),
+            ("learning.checkpoint_every", self.checkpoint_every),
+        ];
+        let failed =
+            |name, value: &dyn std::fmt::Display, bound| Err((name, value.to_string(), bound));
+        for (name, v) in positive {
+            if !(v > 0.0 && v.is_finite()) {
+                return failed(name, &v, "> 0");
+            }
+        }
+        for (name, v) in shares {
+            if !(0.0..=1.0).contains(&v) {
+                return failed(name, &v, "in [0, 1]");
+            }
+        }
+        for (name, v) in margins {
+            if !(v >= 0.0 && v.is_finite()) {
+                return failed(name, &v, "≥ 0");
+            }
+        }
+        for (name, v) in counts {
+            if v < 1 {
+                return failed(name, &v, "≥ 1");
+            }
+        }
+        if let Some(end) = self.learning_rate_end
+            && !(end > 0.0 && end <= self.learning_rate)
+        {
+            return failed("learning.learning_rate_end", &end, "in (0, learning_rate]");
+        }
+        if self.replay_capacity < 1000 {
+            return failed("learning.replay_capacity", &self.replay_capacity, "≥ 1000");
+        }
+        if !(self.negative_td_weight > 0.0 && self.negative_td_weight <= 1.0) {
+            return failed(
+                "learning.negative_td_weight",
+                &self.negative_td_weight,
+                "in (0, 1]",
+            );
+        }
+        if !(self.epsilon_end > 0.0 && self.epsilon_end <= self.epsilon_start) {
+            return failed(
+                "learning.epsilon_end",
+                &self.epsilon_end,
+                "in (0, epsilon_start]",
+            );
+        }
+        Ok(())
     }
 }
 

@@ -9,13 +9,12 @@ use swarmbridge_task::policy::DecisionInput;
 use swarmbridge_uav::state::horizontal;
 
 use super::transition::Acted;
-use super::{ArenaAgent, Outbox, Shared, arr, vec2};
+use super::{ArenaAgent, Outbox, Shared, Step, arr, vec2};
 
 /// A neighbour's status for one decision step.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Status {
-    pub(super) episode: u32,
-    pub(super) decision_step: u32,
+    pub(super) step: Step,
     pub(super) position: Setpoint,
     pub(super) last_action: Action,
     pub(super) triggered: bool,
@@ -64,8 +63,8 @@ impl ArenaAgent {
                 },
             );
         }
-        self.statuses
-            .retain(|_, s| (s.episode, s.decision_step) >= (self.episode, self.decision_step));
+        let current = self.step();
+        self.statuses.retain(|_, s| s.step >= current);
         self.decide = Some(PendingDecide {
             seq: event.seq,
             deadline_us: now_us + shared.status_wait_us,
@@ -99,12 +98,8 @@ impl ArenaAgent {
 
     pub(super) fn try_complete_decide(&mut self, shared: &Shared, now_us: u64) {
         let Some(pending) = &self.decide else { return };
-        let current = (self.episode, self.decision_step);
-        let heard = |n: &AgentId| {
-            self.statuses
-                .get(n)
-                .is_some_and(|s| (s.episode, s.decision_step) == current)
-        };
+        let current = self.step();
+        let heard = |n: &AgentId| self.statuses.get(n).is_some_and(|s| s.step == current);
         let lost = |n: &AgentId| self.lost & (1 << n) != 0;
         if now_us < pending.deadline_us && !self.neighbours.iter().all(|n| heard(n) || lost(n)) {
             return;
@@ -172,8 +167,7 @@ impl ArenaAgent {
         let setpoint_n = task.to_normalized(self.setpoint);
         if shared.record_transitions {
             self.acted = Some(Acted {
-                episode: self.episode,
-                decision_step: self.decision_step,
+                step: self.step(),
                 graph: self.graph.clone(),
                 action,
                 weights_version,

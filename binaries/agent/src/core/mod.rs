@@ -82,6 +82,14 @@ pub struct Shared {
     pub record_transitions: bool,
 }
 
+/// A decision step of an arena: its episode, and its number within the episode. Ordered as
+/// they come.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct Step {
+    episode: u32,
+    decision_step: u32,
+}
+
 /// One agent in one arena.
 pub struct ArenaAgent {
     arena: ArenaId,
@@ -165,6 +173,14 @@ impl ArenaAgent {
         self.episode
     }
 
+    /// The decision step in progress, with its episode.
+    fn step(&self) -> Step {
+        Step {
+            episode: self.episode,
+            decision_step: self.decision_step,
+        }
+    }
+
     /// The earliest time at which [`Self::tick`] has something to do, µs.
     pub fn next_deadline(&self) -> Option<u64> {
         let decide = self.decide.as_ref().map(|d| d.deadline_us);
@@ -236,8 +252,10 @@ impl ArenaAgent {
                 let last_action =
                     Action::from_index(usize::from(last_action)).unwrap_or(Action::STAY);
                 let status = Status {
-                    episode,
-                    decision_step,
+                    step: Step {
+                        episode,
+                        decision_step,
+                    },
                     position,
                     last_action,
                     triggered,

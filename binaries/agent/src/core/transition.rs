@@ -5,13 +5,12 @@ use swarmbridge_protocol::swarm::ArenaEvent;
 use swarmbridge_task::action::Action;
 use swarmbridge_task::observation::LocalGraph;
 
-use super::{ArenaAgent, Outbox};
+use super::{ArenaAgent, Outbox, Step};
 
 /// A decision whose reward is not known yet: it arrives with the next decision step's event.
 #[derive(Debug)]
 pub(super) struct Acted {
-    pub(super) episode: u32,
-    pub(super) decision_step: u32,
+    pub(super) step: Step,
     pub(super) graph: LocalGraph,
     pub(super) action: Action,
     pub(super) weights_version: u64,
@@ -27,9 +26,9 @@ impl ArenaAgent {
         let Some(acted) = self.acted.take() else {
             return;
         };
-        let next_step =
-            event.episode == acted.episode && event.decision_step == acted.decision_step + 1;
-        let ended = event.episode_ended && event.episode == acted.episode + 1;
+        let next_step = event.episode == acted.step.episode
+            && event.decision_step == acted.step.decision_step + 1;
+        let ended = event.episode_ended && event.episode == acted.step.episode + 1;
         if !(next_step || ended) {
             tracing::debug!(
                 arena = self.arena,
@@ -45,8 +44,8 @@ impl ArenaAgent {
             .fold(0u64, |m, (k, &on)| m | (u64::from(on) << k));
         out.transitions.push(Transition {
             arena: self.arena,
-            episode: acted.episode,
-            decision_step: acted.decision_step,
+            episode: acted.step.episode,
+            decision_step: acted.step.decision_step,
             nodes: acted.graph.nodes().to_vec(),
             edges: acted.graph.edges().to_vec(),
             mask,
