@@ -97,6 +97,45 @@ _sb_install_tensorboard() {
 }
 # <<< tensorboard
 
+# >>> zenohd: the stock Zenoh router the router-mode tests run every process through
+# From crates.io, as Zenoh users install it, into the cache; only when the caller asks
+# (SWARMBRIDGE_WITH_ZENOHD=1, which the test command sets): the main job needs no router.
+ZENOHD_VERSION=1.10.2
+_sb_install_zenohd() {
+  local dir="$SWARMBRIDGE_CACHE/zenohd-$ZENOHD_VERSION"
+  [ -f "$dir/.complete" ] && return 0
+  _sb_log "installing zenohd $ZENOHD_VERSION into $dir (once per machine; a few minutes)"
+  rm -rf "$dir.partial"
+  cargo install zenohd --version "$ZENOHD_VERSION" --locked --quiet --root "$dir.partial"
+  rm -rf "$dir" && mv "$dir.partial" "$dir"
+  touch "$dir/.complete"
+  _sb_log "zenohd ready"
+}
+# <<< zenohd
+# >>> foxglove: the Python readers the viz tests check MCAP files and the live view with
+# Independent implementations, not our own idea of the formats: the `mcap` package and its protobuf
+# decoder read the MCAP files, `websockets` speaks Foxglove's protocol to the live server. They go
+# into the TensorBoard environment, so that one SWARMBRIDGE_PYTHON runs every reader.
+MCAP_VERSION=1.6.0
+MCAP_PROTOBUF_VERSION=0.6.0
+WEBSOCKETS_VERSION=17.4
+_sb_install_foxglove_readers() {
+  local dir="$SWARMBRIDGE_CACHE/python-tensorboard"
+  local stamp="$dir/.complete-foxglove-$MCAP_VERSION-$MCAP_PROTOBUF_VERSION-$WEBSOCKETS_VERSION"
+  [ -f "$stamp" ] && return 0
+  local packages=("mcap==$MCAP_VERSION" "mcap-protobuf-support==$MCAP_PROTOBUF_VERSION" "websockets==$WEBSOCKETS_VERSION")
+  _sb_log "installing ${packages[*]} into $dir (once per machine)"
+  if [ -d "$dir/site-packages" ]; then
+    python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore --target "$dir/site-packages" \
+      "${packages[@]}"
+  else
+    "$dir/bin/python" -m pip install --quiet --disable-pip-version-check "${packages[@]}"
+  fi
+  touch "$stamp"
+  _sb_log "foxglove readers ready"
+}
+# <<< foxglove
+
 _sb_check_toolchain() {
   command -v cargo >/dev/null || { _sb_log "cargo not found: install the Rust toolchain (rustup)"; return 1; }
   # The test command runs rustfmt and clippy; say so plainly rather than fail mid-way.
@@ -111,5 +150,10 @@ _sb_check_toolchain() {
 _sb_check_toolchain
 _sb_install_libtorch
 _sb_install_tensorboard  # tensorboard
+_sb_install_foxglove_readers  # foxglove
 export SWARMBRIDGE_PYTHON="$SWARMBRIDGE_CACHE/python-tensorboard/bin/python"  # tensorboard
+if [ "${SWARMBRIDGE_WITH_ZENOHD:-0}" = 1 ]; then  # zenohd
+  _sb_install_zenohd
+  export SWARMBRIDGE_ZENOHD="$SWARMBRIDGE_CACHE/zenohd-$ZENOHD_VERSION/bin/zenohd"
+fi
 export LD_LIBRARY_PATH="$LIBTORCH/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"

@@ -3,6 +3,10 @@
 # gates and every test of the workspace. Idempotent; quick when already set up and built.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# The router-mode test needs a stock zenohd, which the set-up installs once per machine (about
+# 12 minutes of build); `SWARMBRIDGE_WITH_ZENOHD=0 scripts/test.sh` skips both, and that one test
+# says it is skipped.
+export SWARMBRIDGE_WITH_ZENOHD="${SWARMBRIDGE_WITH_ZENOHD:-1}"
 . scripts/setup.sh
 
 # A build from nothing takes 2.3 GB (docs/RESULTS.md, "The test build's size"); when less than

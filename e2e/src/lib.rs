@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 
-use swarmbridge_launch::swarm::SwarmSpec;
+use swarmbridge_launch::swarm::{Security, SwarmSpec};
 
 /// The target directory's profile folder (`target/debug`), from the test executable's path
 /// (`target/debug/deps/<test>`).
@@ -53,11 +53,14 @@ impl Scratch {
             episodes: None,
             agents,
             log_dir: self.0.join("logs"),
-            lease_ms: 500,
+            // The launcher's default: a shorter lease drops live processes on a loaded machine
+            // (a process held off the cores for half a second misses its keep-alives).
+            lease_ms: 1000,
             bin_dir: bin_dir(),
             world_args: Vec::new(),
             agent_args: Vec::new(),
             learner: None,
+            security: Security::default(),
         }
     }
 

@@ -64,6 +64,7 @@ async fn a_killed_and_a_frozen_agent_stall_nobody_for_longer_than_a_lease() {
             }
             SwarmEvent::Done {
                 decision_steps_per_s,
+                ..
             } => break decision_steps_per_s,
             SwarmEvent::Exited { name, how, .. } => exited.push((name, how)),
         }

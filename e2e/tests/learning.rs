@@ -190,6 +190,8 @@ fn short_training_learns(name: &str, learning: &str) -> (Scratch, std::path::Pat
             .unwrap();
     assert_eq!(eval["episodes"], 8);
     assert_eq!(eval["safety_violations"], 0);
+    // The checkpoint keeps Adam's moments, for a resume that continues exactly.
+    assert!(run.join("checkpoint/adam.ot").exists());
     assert!(eval["mean_return"].is_number());
     // The learner kept its ratio (a gradient step per 2 environment steps after the first 400):
     // the world waited for it, at most `pace_lead` (32) steps and a round in flight behind.
@@ -205,6 +207,62 @@ fn short_training_learns(name: &str, learning: &str) -> (Scratch, std::path::Pat
         "{gradient_steps} gradient steps, {due} due after {env_steps} environment steps"
     );
     (scratch, run)
+}
+
+/// Learning learns: a short seeded training makes the greedy policy bridge more than the
+/// untrained network does, through the processes.
+///
+/// The setting is approach-a's with the slot heuristic's demonstrations (DQfD with DART noise, as
+/// `data/experiments/approach-a-demo.toml`), small enough for the test command: from rewards
+/// alone approach-a needs some 200k environment steps to bridge at all here (docs/RESULTS.md),
+/// while the large-margin loss on demonstrations shapes the greedy choice within a few thousand
+/// gradient steps. The untrained network is the same run with a learning rate of 1e-12 (0 is not
+/// a valid rate): every gradient step is computed and applied, but Adam moves a weight by at most
+/// about the rate per step, far below a float32 weight's resolution (~1e-8 at 0.1), so the final
+/// checkpoint holds the initial weights (the same seed) and the two runs differ in nothing but the
+/// size of the weight updates. The same assertion with both at 1e-12 cannot hold: that is the
+/// gradient step disabled.
+#[test]
+#[ignore = "does not hold yet: 6,000 steps leave the greedy policy at 0.5-0.75 % (docs/RESULTS.md, Tests of the learning)"]
+fn a_short_training_makes_the_greedy_policy_bridge() {
+    let trained = greedy_coverage_after("learns", 1e-3);
+    let untrained = greedy_coverage_after("learns-untrained", 1e-12);
+    eprintln!("greedy coverage: trained {trained:.2} %, untrained {untrained:.2} %");
+    assert!(
+        trained > untrained + 5.0,
+        "the trained policy bridges {trained:.2} % of the steps, the untrained network {untrained:.2} %"
+    );
+}
+
+/// Greedy evaluation coverage (%, 16 episodes) after a short training at `learning_rate`.
+fn greedy_coverage_after(name: &str, learning_rate: f64) -> f64 {
+    let scratch = Scratch::new(name);
+    let toml = format!(
+        "name = \"e2e-learns\"\npolicy = \"learned\"\n[run]\narenas = 8\nseed = 5\n\
+         [learning]\nenv_steps = 6000\nlearning_starts = 400\nbatch_size = 16\nburn_in = 2\n\
+         train_steps = 8\nn_step = 2\ngamma = 0.9\nenv_steps_per_gradient_step = 2.0\n\
+         target_update = 100\nweights_every = 20\ncheckpoint_every = 1000\n\
+         replay_capacity = 20000\nepsilon_start = 0.5\nepsilon_end = 0.05\n\
+         learning_rate = {learning_rate}\nseed = 11\ndemonstration_episodes = 0.5\n\
+         demonstration_noise = 0.3\nlarge_margin_weight = 1.0\n"
+    );
+    let file = scratch.experiment("e", &toml);
+    let run = scratch.0.join("run");
+    let out = train(&file, &run, "16")
+        .stdout(Stdio::piped())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "train failed: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let eval: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(RunDir::new(&run).eval_summary()).unwrap())
+            .unwrap();
+    assert_eq!(eval["safety_violations"], 0);
+    eval["coverage_mean"].as_f64().unwrap()
 }
 
 fn learner_pid(run: &Path) -> Option<u32> {

@@ -6,7 +6,7 @@
 use std::time::Duration;
 
 use swarmbridge_e2e::Scratch;
-use swarmbridge_launch::swarm::{Swarm, SwarmEvent};
+use swarmbridge_launch::swarm::{Security, Swarm, SwarmEvent, SwarmSpec};
 use swarmbridge_protocol::swarm::{AgentToWorld, ArenaReply, Wake};
 use swarmbridge_protocol::{MessageKind, encode};
 
@@ -14,6 +14,7 @@ use swarmbridge_protocol::{MessageKind, encode};
 /// a truncated valid message, one with a NaN, and one far over every size bound.
 fn garbage() -> Vec<Vec<u8>> {
     let valid = encode(&AgentToWorld {
+        agent: 0,
         replies: vec![ArenaReply {
             arena: 0,
             seq: 0,
@@ -50,7 +51,14 @@ async fn garbage_on_every_key_is_dropped_and_nothing_else_is_lost() {
         "e",
         "name = \"malformed\"\npolicy = \"slot\"\n[run]\narenas = 2\nepisodes = 6\n[task]\nagents = 3\n",
     );
-    let mut swarm = Swarm::spawn(&scratch.spec(file, 3)).await.unwrap();
+    // Insecure, so that the launcher's session may put on every key: the decoders behind the
+    // transport are under test here, and a secured swarm's access control would keep another
+    // identity's bytes from reaching them at all (tests/trust.rs).
+    let spec = SwarmSpec {
+        security: Security::Insecure,
+        ..scratch.spec(file, 3)
+    };
+    let mut swarm = Swarm::spawn(&spec).await.unwrap();
     let keys = swarm.keys.clone();
     let mut targets = vec![keys.control(), keys.report(), keys.pace()];
     for i in 0..3 {

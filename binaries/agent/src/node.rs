@@ -10,7 +10,7 @@ use swarmbridge_lock::LockConfig;
 use swarmbridge_protocol::keys::Keys;
 use swarmbridge_protocol::learning::{TransitionBatch, Weights};
 use swarmbridge_protocol::lock::AgentId;
-use swarmbridge_protocol::swarm::{AgentToWorld, Control, PeerBatch, WorldToAgent};
+use swarmbridge_protocol::swarm::{AgentToWorld, Control, PeerBatch, Report, WorldToAgent};
 use swarmbridge_safety::SetGeometry;
 use swarmbridge_task::observation::ObservationLayout;
 use swarmbridge_task::policy::RandomPolicy;
@@ -18,7 +18,12 @@ use swarmbridge_task::policy::RandomPolicy;
 use crate::core::{ArenaAgent, Outbox, Shared};
 use crate::policy::{AgentPolicy, LearnedPolicy, Ready};
 
-/// Runs agent `id` of an experiment until the world is gone or the launcher says stop. A learned
+/// How long an agent waits for a world that liveliness says is gone to come back (a partition
+/// heals; a crash does not) before it leaves.
+const WORLD_GRACE: Duration = Duration::from_secs(20);
+
+/// Runs agent `id` of an experiment until the world has run every episode (or is gone for good)
+/// or the launcher says stop. A learned
 /// policy acts with the weights of `checkpoint` (evaluation) or, without one, with the learner's
 /// pushes, sending it every transition (training).
 pub async fn run(
@@ -99,6 +104,7 @@ pub async fn run(
     };
     let mut peers_alive = bus.watch(&keys.alive_agents()).await?;
     let mut world_alive = bus.watch(&keys.alive_world()).await?;
+    let mut world_reports = bus.subscribe::<Report>(&keys.report()).await?;
     if training {
         // The world starts once every agent is present; a training agent is present only once
         // the learner is, so no episode starts before its transitions have somewhere to go.
@@ -114,6 +120,8 @@ pub async fn run(
     let now_us = || epoch.elapsed().as_micros() as u64;
     let mut out = Outbox::default();
     let mut world_seen = false;
+    // Since when liveliness has said the world is gone, while it has not said it is back.
+    let mut world_lost_at: Option<Instant> = None;
     let mut sent_total = 0u64;
     loop {
         let deadline = arenas.iter().filter_map(ArenaAgent::next_deadline).min();
@@ -127,9 +135,9 @@ pub async fn run(
             }
             message = from_peers.recv() => {
                 let Some((key, batch)) = message else { break };
-                on_peers(&mut arenas, &shared, now_us(), &key, &batch, &mut out);
+                on_peers(bus, keys, &mut arenas, &shared, now_us(), &key, &batch, &mut out);
                 while let Some((key, batch)) = from_peers.try_recv() {
-                    on_peers(&mut arenas, &shared, now_us(), &key, &batch, &mut out);
+                    on_peers(bus, keys, &mut arenas, &shared, now_us(), &key, &batch, &mut out);
                 }
             }
             change = peers_alive.recv() => {
@@ -152,14 +160,30 @@ pub async fn run(
             }
             change = world_alive.recv() => {
                 match change {
-                    Some((_, true)) => world_seen = true,
+                    Some((_, true)) => {
+                        if world_lost_at.take().is_some() {
+                            tracing::info!(agent = id, "the world is back");
+                        }
+                        world_seen = true;
+                    }
                     Some((_, false)) if world_seen => {
-                        tracing::info!(agent = id, "the world is gone; exiting");
-                        break;
+                        // Cut off, or gone for good: wait a while before deciding which.
+                        tracing::warn!(agent = id, grace = ?WORLD_GRACE, "the world is out of reach");
+                        world_lost_at = Some(Instant::now());
                     }
                     Some(_) => {}
                     None => break,
                 }
+            }
+            report = world_reports.recv() => {
+                if matches!(report, Some((_, Report::Done { .. })) | None) {
+                    tracing::info!(agent = id, "the world has run every episode; exiting");
+                    break;
+                }
+            }
+            () = sleep_until_instant(world_lost_at.map(|at| at + WORLD_GRACE)) => {
+                tracing::info!(agent = id, "the world did not come back; exiting");
+                break;
             }
             command = control.recv() => {
                 if matches!(command, Some((_, Control::Shutdown)) | None) {
@@ -247,6 +271,13 @@ fn decide_ready(
     }
 }
 
+async fn sleep_until_instant(at: Option<Instant>) {
+    match at {
+        Some(at) => tokio::time::sleep_until(at.into()).await,
+        None => std::future::pending().await,
+    }
+}
+
 async fn sleep_until_us(epoch: Instant, deadline_us: Option<u64>) {
     match deadline_us {
         Some(us) => tokio::time::sleep_until((epoch + Duration::from_micros(us)).into()).await,
@@ -269,7 +300,10 @@ fn on_world(
     }
 }
 
+#[allow(clippy::too_many_arguments)] // the loop's state, passed as it is
 fn on_peers(
+    bus: &Bus,
+    keys: &Keys,
     arenas: &mut [ArenaAgent],
     shared: &Shared,
     now_us: u64,
@@ -277,11 +311,12 @@ fn on_peers(
     batch: &PeerBatch,
     out: &mut Outbox,
 ) {
-    let Some(from) = Keys::trailing_agent(key).filter(|&f| usize::from(f) < shared.task.agents)
-    else {
-        tracing::warn!(%key, "peer batch from an unknown sender; dropped");
+    let Some(from) = bus.from_agent(keys, key, batch.from, shared.task.agents) else {
         return;
     };
+    if from == shared.id {
+        return bus.refuse(key, "a neighbour with this agent's own id");
+    }
     for item in &batch.items {
         match arenas.get_mut(usize::from(item.arena)) {
             Some(a) => a.on_peer(shared, now_us, from, item, out),
@@ -297,13 +332,19 @@ fn on_peers(
 async fn flush(bus: &Bus, keys: &Keys, id: AgentId, out: &mut Outbox) -> Result<()> {
     // Peers first: a release should reach a neighbour before the world can wake it.
     for (to, items) in std::mem::take(&mut out.peers) {
-        bus.put(&keys.agent_from_peer(to, id), &PeerBatch { items })
-            .await?;
+        bus.put(
+            &keys.agent_from_peer(to, id),
+            &PeerBatch { from: id, items },
+        )
+        .await?;
     }
     if !out.world.is_empty() {
         let replies = std::mem::take(&mut out.world);
-        bus.put(&keys.world_from_agent(id), &AgentToWorld { replies })
-            .await?;
+        bus.put(
+            &keys.world_from_agent(id),
+            &AgentToWorld { agent: id, replies },
+        )
+        .await?;
     }
     Ok(())
 }

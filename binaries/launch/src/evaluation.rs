@@ -7,9 +7,12 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use swarmbridge_experiment::{Experiment, PolicyKind};
+use swarmbridge_qnet::QNetConfig;
+use swarmbridge_task::ObservationLayout;
 
+use crate::Refused;
 use crate::runs::{RunSummary, describe, run_swarm};
-use crate::swarm::SwarmSpec;
+use crate::swarm::{Security, SwarmSpec};
 
 /// The evaluation variant of a training experiment: greedy learned policy, filter on, `episodes`
 /// episodes from the evaluation seed, and neither the trigger penalty nor truncation: those shape
@@ -53,26 +56,86 @@ pub async fn evaluate(
     log_dir: PathBuf,
     lease_ms: u64,
     world_args: Vec<String>,
+    security: Security,
 ) -> Result<RunSummary> {
-    let experiment = evaluation_of(training, episodes)?;
-    let design = experiment.design()?;
-    design.check_assumption1(experiment.task.radio_range_m())?;
-    swarmbridge_qnet::checkpoint::load_state(checkpoint)
+    let state = swarmbridge_qnet::checkpoint::load_state(checkpoint)
         .with_context(|| format!("{} is not a checkpoint directory", checkpoint.display()))?;
+    // Refused before anything is spawned, like a bad experiment file.
+    let wanted = QNetConfig::for_layout(&ObservationLayout::new(&training.task));
+    if let Some(why) = state.qnet.cannot_serve(&wanted) {
+        return Err(Refused(format!(
+            "{}: its network has {why} by experiment '{}' (N = {})",
+            checkpoint.display(),
+            training.name,
+            training.task.agents
+        ))
+        .into());
+    }
     let checkpoint = std::fs::canonicalize(checkpoint)
         .with_context(|| format!("locating {}", checkpoint.display()))?;
+    let experiment = evaluation_of(training, episodes)?;
+    let agent_args = vec!["--checkpoint".to_owned(), checkpoint.display().to_string()];
+    eprintln!("evaluating {}", checkpoint.display());
+    run_evaluation(
+        &experiment,
+        agent_args,
+        log_dir,
+        lease_ms,
+        world_args,
+        security,
+    )
+    .await
+}
+
+/// Runs `policy` (the slot heuristic, random: a reference) on the evaluation episodes of a
+/// training experiment, as [`evaluate`] runs a checkpoint on them.
+pub async fn evaluate_reference(
+    training: &Experiment,
+    policy: PolicyKind,
+    episodes: usize,
+    log_dir: PathBuf,
+    lease_ms: u64,
+    security: Security,
+) -> Result<RunSummary> {
+    let mut experiment = evaluation_of(training, episodes)?;
+    experiment.policy = policy;
+    let mut summary = run_evaluation(
+        &experiment,
+        Vec::new(),
+        log_dir,
+        lease_ms,
+        Vec::new(),
+        security,
+    )
+    .await?;
+    summary.experiment = format!("{policy:?}").to_lowercase();
+    Ok(summary)
+}
+
+async fn run_evaluation(
+    experiment: &Experiment,
+    agent_args: Vec<String>,
+    log_dir: PathBuf,
+    lease_ms: u64,
+    world_args: Vec<String>,
+    security: Security,
+) -> Result<RunSummary> {
+    let design = experiment.design()?;
+    design.check_assumption1(experiment.task.radio_range_m())?;
     let file = log_dir.join("eval-experiment.toml");
     experiment.write_self_contained(&file)?;
+    let episodes = experiment.run.episodes;
     let spec = SwarmSpec {
         lease_ms,
         world_args,
-        agent_args: vec!["--checkpoint".to_owned(), checkpoint.display().to_string()],
+        agent_args,
+        security,
         ..SwarmSpec::new(Some(file), experiment.task.agents, log_dir)?
     };
     eprintln!(
-        "evaluating {} on {}: {episodes} episodes, greedy, logs in {}",
-        checkpoint.display(),
-        describe(&experiment),
+        "evaluating {}: {episodes} episodes, {:?} policy, logs in {}",
+        describe(experiment),
+        experiment.policy,
         spec.log_dir.display()
     );
     let mut summary = run_swarm(&spec, episodes, false).await?;

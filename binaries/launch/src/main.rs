@@ -27,10 +27,18 @@ enum Command {
     Train(commands::train::Args),
     /// Evaluate a checkpoint's greedy policy through the full swarm on unseen episodes.
     Eval(commands::eval::Args),
+    /// Shipped policies, the slot heuristic and random on the same evaluation episodes, one table.
+    Compare(commands::compare::Args),
+    /// Train and evaluate every experiment of a grid file on every seed (resumable), then report.
+    Grid(commands::grid::Args),
     /// The table (Markdown) and training curves (SVG) of the given runs.
     Report(commands::report::Args),
     /// Audit a recording again (`run --record`), episode by episode; optionally plot its tracks.
     Audit(commands::audit::Args),
+    /// Make a swarm's credentials and Zenoh configurations, for swarms started by hand.
+    Certs(commands::certs::Args),
+    /// Draw a row of top-down frames of one recorded episode at chosen decision steps (SVG).
+    Frames(commands::frames::Args),
 }
 
 /// Runs an async command on a multi-threaded runtime (Zenoh needs one).
@@ -53,14 +61,19 @@ fn main() -> ExitCode {
         Command::Bench(args) => block_on(commands::bench::run(&args)),
         Command::Train(args) => block_on(commands::train::run(&args)),
         Command::Eval(args) => block_on(commands::eval::run(&args)),
+        Command::Compare(args) => block_on(commands::compare::run(&args)),
+        Command::Grid(args) => block_on(commands::grid::run(&args)),
         Command::Report(args) => commands::report::run(&args),
         Command::Audit(args) => commands::audit::run(&args),
+        Command::Certs(args) => commands::certs::run(&args),
+        Command::Frames(args) => commands::frames::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {err:#}");
-            if err.downcast_ref::<swarmbridge_uav::DesignError>().is_some()
+            if err.downcast_ref::<swarmbridge_launch::Refused>().is_some()
+                || err.downcast_ref::<swarmbridge_uav::DesignError>().is_some()
                 || err
                     .downcast_ref::<swarmbridge_experiment::ExperimentError>()
                     .is_some()

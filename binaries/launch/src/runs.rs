@@ -1,24 +1,25 @@
 //! Running a swarm to its end and summarising its episodes: what `run`, `eval` and `train`'s
 //! evaluation share.
 
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use serde::Serialize;
 use swarmbridge_experiment::Experiment;
-use swarmbridge_protocol::swarm::EpisodeReport;
 use swarmbridge_sim::recording::RecordEvery;
-use swarmbridge_task::metrics::MeanStd;
 
-use crate::swarm::{Swarm, SwarmEvent, SwarmSpec, WORLD};
+pub use swarmbridge_dashboard::RunSummary;
 
-/// How long the launcher waits for the world's last reports after the world exited cleanly.
+use crate::swarm::{Security, Swarm, SwarmEvent, SwarmSpec};
+
+/// How long the launcher waits for the world's last reports after a process exited cleanly.
 const REPORT_GRACE: Duration = Duration::from_secs(10);
 
 /// The flags of every command that runs a swarm and reports its episodes (`run`, `eval`).
 #[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("outputs").multiple(true).args(["record", "foxglove"])))]
 pub struct Output {
     /// Write the summary and every episode as JSON to this file.
     #[arg(long)]
@@ -29,14 +30,48 @@ pub struct Output {
     /// Transport lease of every process, ms (how fast a frozen process is declared gone).
     #[arg(long, default_value_t = 1000)]
     pub lease_ms: u64,
-    /// Record every arena to this file, JSON lines (docs/recording.md): for `swarmbridge audit`,
-    /// replays and plots.
+    /// Record every arena to this file: JSON lines (docs/recording.md; for `swarmbridge audit`,
+    /// `frames`, replays), or MCAP for Foxglove if its name ends in `.mcap`. Repeat to write
+    /// several from the same run.
     #[arg(long, value_name = "FILE")]
-    pub record: Option<PathBuf>,
-    /// The recording's frames: at the end of each "decision" step, or after every "integration"
-    /// step (what the world's audit saw; 120 times larger with the default model and task).
-    #[arg(long, default_value_t = RecordEvery::Decision, requires = "record")]
+    pub record: Vec<PathBuf>,
+    /// The frames of the recordings and of the live view: at the end of each "decision" step, or
+    /// after every "integration" step (what the world's audit saw; 120 times larger with the
+    /// default model and task).
+    #[arg(long, default_value_t = RecordEvery::Decision, requires = "outputs")]
     pub record_every: RecordEvery,
+    /// Have the world serve every arena live over Foxglove's WebSocket protocol at this address
+    /// (e.g. 127.0.0.1:8765).
+    #[arg(long, value_name = "ADDR")]
+    pub foxglove: Option<SocketAddr>,
+    /// How the swarm is secured.
+    #[command(flatten)]
+    pub security: SecurityArgs,
+}
+
+/// How a launched swarm is secured: the flags of every command that spawns one.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct SecurityArgs {
+    /// Run the swarm over plain TCP without identities or access control, so that any process
+    /// that reaches this host's loopback can fly its UAVs or stop it. Without this flag every
+    /// swarm gets fresh credentials: mutual TLS and access control on every link.
+    #[arg(long, conflicts_with = "credentials")]
+    pub insecure: bool,
+    /// Secure the swarm with the credentials `swarmbridge certs` made in DIR instead of fresh
+    /// ones (for tools that must hold a member's identity).
+    #[arg(long, value_name = "DIR")]
+    pub credentials: Option<PathBuf>,
+}
+
+impl SecurityArgs {
+    /// The security these flags ask for.
+    pub fn security(&self) -> Security {
+        match (&self.credentials, self.insecure) {
+            (_, true) => Security::Insecure,
+            (Some(dir), false) => Security::Credentials(dir.clone()),
+            (None, false) => Security::Fresh,
+        }
+    }
 }
 
 impl Output {
@@ -52,35 +87,37 @@ impl Output {
         })
     }
 
-    /// The world's arguments for `--record`, checked here so that a bad path is one clear
-    /// error rather than a world that exits at start-up.
+    /// The world's arguments for `--record` and `--foxglove`, checked here so that a bad path is
+    /// one clear error rather than a world that exits at start-up.
     pub fn world_args(&self) -> Result<Vec<String>> {
-        let Some(path) = &self.record else {
-            return Ok(Vec::new());
-        };
-        let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
-        if let Some(dir) = dir
-            && !dir.is_dir()
-        {
-            bail!(
-                "--record {}: {} is not a directory",
-                path.display(),
-                dir.display()
-            );
+        let mut args = Vec::new();
+        for path in &self.record {
+            let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+            if let Some(dir) = dir
+                && !dir.is_dir()
+            {
+                bail!(
+                    "--record {}: {} is not a directory",
+                    path.display(),
+                    dir.display()
+                );
+            }
+            args.extend(["--record".to_owned(), path.display().to_string()]);
         }
-        Ok(vec![
-            "--record".to_owned(),
-            path.display().to_string(),
-            "--record-every".to_owned(),
-            self.record_every.to_string(),
-        ])
+        if let Some(addr) = self.foxglove {
+            args.extend(["--foxglove".to_owned(), addr.to_string()]);
+        }
+        if !args.is_empty() {
+            args.extend(["--record-every".to_owned(), self.record_every.to_string()]);
+        }
+        Ok(args)
     }
 
     /// Writes a summary to `--json`, if given.
     pub fn write(&self, summary: &RunSummary) -> Result<()> {
         self.json
             .as_deref()
-            .map_or(Ok(()), |path| summary.write_json(path))
+            .map_or(Ok(()), |path| Ok(summary.write_json(path)?))
     }
 }
 
@@ -99,71 +136,6 @@ pub fn describe(experiment: &Experiment) -> String {
     )
 }
 
-/// The JSON written by `--json` (and printed as the summary).
-#[derive(Debug, Serialize, serde::Deserialize)]
-pub struct RunSummary {
-    /// The experiment's name.
-    #[serde(default)]
-    pub experiment: String,
-    /// Episodes run.
-    pub episodes: usize,
-    /// Coverage, % of decision steps with a T1–T2 path: mean and population std over episodes.
-    pub coverage_mean: f64,
-    /// See `coverage_mean`.
-    pub coverage_std: f64,
-    /// Interventions per episode: mean.
-    pub interventions_mean: f64,
-    /// Interventions per episode: std.
-    pub interventions_std: f64,
-    /// Safety violations over all episodes (must be 0 with the filter on).
-    pub safety_violations: u64,
-    /// Pairs closer than 2ρ, over all episodes.
-    pub collisions: u64,
-    /// Smallest inter-UAV distance over all episodes, m.
-    pub min_distance_m: f64,
-    /// Decision steps per second through the processes (all arenas).
-    pub decision_steps_per_s: f64,
-    /// Mean team return per episode.
-    pub mean_return: f64,
-    /// Every episode.
-    pub per_episode: Vec<EpisodeReport>,
-}
-
-impl RunSummary {
-    /// Writes the summary as JSON (the format `swarmbridge report` reads).
-    pub fn write_json(&self, path: &std::path::Path) -> Result<()> {
-        std::fs::write(path, serde_json::to_string_pretty(self)?)
-            .with_context(|| format!("writing {}", path.display()))
-    }
-
-    /// Summarises episode reports.
-    pub fn of(episodes: Vec<EpisodeReport>, decision_steps_per_s: f64) -> Self {
-        let coverage = MeanStd::of(episodes.iter().map(|e| e.coverage));
-        let interventions = MeanStd::of(episodes.iter().map(|e| f64::from(e.interventions)));
-        let ret = MeanStd::of(episodes.iter().map(|e| e.episode_return));
-        Self {
-            experiment: String::new(),
-            episodes: episodes.len(),
-            coverage_mean: coverage.mean,
-            coverage_std: coverage.std,
-            interventions_mean: interventions.mean,
-            interventions_std: interventions.std,
-            safety_violations: episodes
-                .iter()
-                .map(|e| u64::from(e.safety_violations))
-                .sum(),
-            collisions: episodes.iter().map(|e| u64::from(e.collisions)).sum(),
-            min_distance_m: episodes
-                .iter()
-                .map(|e| e.min_distance_m)
-                .fold(f64::INFINITY, f64::min),
-            decision_steps_per_s,
-            mean_return: ret.mean,
-            per_episode: episodes,
-        }
-    }
-}
-
 /// Runs a swarm to completion and returns its summary.
 pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<RunSummary> {
     let mut swarm = Swarm::spawn(spec).await?;
@@ -179,8 +151,8 @@ pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<Ru
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let mut episodes = Vec::with_capacity(total);
-    // Set when the world has exited cleanly: its last reports may still be on the wire (the exit
-    // can be seen first), so they get this long to arrive.
+    // Set when a process has exited cleanly: the world's last reports may still be on the wire
+    // (the exit can be seen first), so they get this long to arrive.
     let mut reports_due: Option<tokio::time::Instant> = None;
     let outcome = loop {
         let event = match reports_due {
@@ -189,7 +161,7 @@ pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<Ru
                 Ok(event) => event,
                 Err(_) => {
                     break Err(anyhow::anyhow!(
-                        "the world exited (exit code 0) but its final report never arrived; logs in {}",
+                        "the swarm began to exit cleanly but the world's final report never arrived; logs in {}",
                         swarm.log_dir.display()
                     ));
                 }
@@ -214,13 +186,13 @@ pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<Ru
             }
             Ok(SwarmEvent::Done {
                 decision_steps_per_s,
-            }) => break Ok(decision_steps_per_s),
-            Ok(SwarmEvent::Exited {
-                name,
-                success: true,
-                ..
-            }) if name == WORLD && reports_due.is_none() => {
-                reports_due = Some(tokio::time::Instant::now() + REPORT_GRACE);
+                refused,
+            }) => break Ok((decision_steps_per_s, refused)),
+            // The world exits once it has sent its last reports, and the agents once they have
+            // heard them: any of them can be seen before the reports arrive, so the grace runs
+            // from the first clean exit and later clean exits do not shorten or end it.
+            Ok(SwarmEvent::Exited { success: true, .. }) => {
+                reports_due.get_or_insert(tokio::time::Instant::now() + REPORT_GRACE);
             }
             Ok(SwarmEvent::Exited { name, how, .. }) => {
                 break Err(anyhow::anyhow!(
@@ -233,7 +205,11 @@ pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<Ru
     };
     bar.finish_and_clear();
     swarm.shutdown(Duration::from_secs(5)).await?;
-    Ok(RunSummary::of(episodes, outcome?))
+    let (rate, refused) = outcome?;
+    Ok(RunSummary {
+        refused_messages: refused,
+        ..RunSummary::of(episodes, rate)
+    })
 }
 
 /// The summary as the paper's table row.

@@ -1,6 +1,10 @@
 //! Spawning and supervising a swarm on this machine: one world, N agents and (for training) a
 //! learner as OS processes over Zenoh on loopback, with the launcher as the seed every process
 //! connects to.
+//!
+//! A swarm is secured unless told otherwise ([`Security`]): mutual TLS (Zenoh's QUIC) on every link with
+//! certificates from the swarm's own CA, made afresh for it, and Zenoh access control that lets
+//! each process put only on the keys its role owns (`swarmbridge_trust`).
 
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
@@ -8,9 +12,11 @@ use std::sync::Mutex;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
-use swarmbridge_bus::{Bus, BusConfig, free_loopback_port};
-use swarmbridge_protocol::keys::Keys;
+use swarmbridge_bus::{Bus, BusConfig, free_loopback_port, free_loopback_udp_port};
+use swarmbridge_protocol::keys::{Keys, Role};
+use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::swarm::{Control, EpisodeReport, Report};
+use swarmbridge_trust::{Credentials, Deployment, Identity, config_file};
 use tokio::process::{Child, ChildStdin, Command};
 use tokio::signal::unix::{SignalKind, signal};
 use tokio::sync::{mpsc, watch};
@@ -36,6 +42,23 @@ pub struct SwarmSpec {
     pub agent_args: Vec<String>,
     /// Spawn a learner too (training).
     pub learner: Option<LearnerSpec>,
+    /// How the swarm's links are secured.
+    pub security: Security,
+}
+
+/// How a swarm's Zenoh links are secured.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum Security {
+    /// Credentials made for this swarm alone (in its log directory), mutual TLS and access
+    /// control on every link.
+    #[default]
+    Fresh,
+    /// Credentials made by `swarmbridge certs` (in this directory), mutual TLS and access
+    /// control on every link: for tools and tests that must hold a member's identity.
+    Credentials(PathBuf),
+    /// Plain TCP without identities or access control: any process that reaches the swarm can
+    /// speak for any of its members. For measurements against the secured swarm only.
+    Insecure,
 }
 
 /// The learner of a training swarm.
@@ -61,6 +84,7 @@ impl SwarmSpec {
             world_args: Vec::new(),
             agent_args: Vec::new(),
             learner: None,
+            security: Security::default(),
         })
     }
 }
@@ -69,11 +93,15 @@ impl SwarmSpec {
 pub struct Swarm {
     /// The run name (key prefix).
     pub keys: Keys,
+    /// The endpoint the launcher listens on, which every process of the swarm connects to.
+    pub seed: String,
     /// The launcher's own session, the seed of the swarm.
     pub bus: Bus,
     /// Episode reports and the final `Done`.
     pub reports: swarmbridge_bus::Inbox<Report>,
     exits: mpsc::UnboundedReceiver<(String, std::io::Result<std::process::ExitStatus>)>,
+    /// Every child's exit has been received.
+    children_gone: bool,
     /// Process ids by name (`world`, `agent 0`, …, `learner`).
     pids: Vec<(String, u32)>,
     /// SIGINT or SIGTERM to the launcher, latched ([`stop_signals`]). A signal's default action
@@ -102,6 +130,8 @@ pub enum SwarmEvent {
     Done {
         /// Its measured rate.
         decision_steps_per_s: f64,
+        /// The messages it refused (their key named a sender they cannot have come from).
+        refused: u64,
     },
     /// A child process exited.
     Exited {
@@ -112,6 +142,77 @@ pub enum SwarmEvent {
         /// It exited with code 0.
         success: bool,
     },
+}
+
+/// How the launcher and each child join the swarm's Zenoh network.
+struct Links {
+    /// Where the launcher listens and every child connects.
+    seed: String,
+    /// The launcher's own session.
+    launcher: BusConfig,
+    /// Secured: the folder of every identity's Zenoh configuration file.
+    configs: Option<PathBuf>,
+    lease_ms: u64,
+}
+
+impl Links {
+    fn new(spec: &SwarmSpec) -> Result<Self> {
+        let credentials = match &spec.security {
+            Security::Insecure => {
+                let port = free_loopback_port().context("finding a free loopback port")?;
+                let seed = format!("tcp/127.0.0.1:{port}");
+                return Ok(Self {
+                    launcher: BusConfig {
+                        listen: Some(vec![seed.clone()]),
+                        lease_ms: Some(spec.lease_ms),
+                        ..BusConfig::default()
+                    },
+                    seed,
+                    configs: None,
+                    lease_ms: spec.lease_ms,
+                });
+            }
+            Security::Fresh => {
+                let agents = usize::max(spec.agents, 1);
+                Credentials::generate(
+                    &spec.log_dir.join("credentials"),
+                    &Identity::all(agents),
+                    &[],
+                )
+                .context("making the swarm's credentials")?
+            }
+            Security::Credentials(dir) => Credentials::open(dir)?,
+        };
+        let port = free_loopback_udp_port().context("finding a free loopback port")?;
+        let deployment = Deployment::loopback(Identity::Role(Role::Launcher), port, spec.lease_ms);
+        let seed = deployment.meet.clone();
+        let configs = spec.log_dir.join("zenoh");
+        deployment
+            .write_all(&credentials, spec.agents, &configs)
+            .context("writing the swarm's Zenoh configurations")?;
+        Ok(Self {
+            launcher: BusConfig::from_file(config_file(&configs, Identity::Role(Role::Launcher))),
+            seed,
+            configs: Some(configs),
+            lease_ms: spec.lease_ms,
+        })
+    }
+
+    /// The flags that join `role`'s process to the swarm.
+    fn child_args(&self, role: Role) -> Vec<String> {
+        match &self.configs {
+            Some(dir) => vec![
+                "--zenoh-config".to_owned(),
+                config_file(dir, Identity::Role(role)).display().to_string(),
+            ],
+            None => vec![
+                "--connect".to_owned(),
+                self.seed.clone(),
+                "--lease-ms".to_owned(),
+                self.lease_ms.to_string(),
+            ],
+        }
+    }
 }
 
 /// The directory holding this executable's sibling binaries (`sb-world`, `sb-agent`).
@@ -129,19 +230,14 @@ impl Swarm {
             std::time::UNIX_EPOCH.elapsed()?.as_millis()
         );
         let keys = Keys::new(&run)?;
-        let port = free_loopback_port().context("finding a free loopback port")?;
-        let seed = format!("tcp/127.0.0.1:{port}");
-        let bus = Bus::open(&BusConfig {
-            listen: vec![seed.clone()],
-            lease_ms: spec.lease_ms,
-            ..BusConfig::default()
-        })
-        .await
-        .context("opening the launcher's Zenoh session")?;
-        let reports = bus.subscribe::<Report>(&keys.report()).await?;
-        let stop = stop_signals()?;
         std::fs::create_dir_all(&spec.log_dir)
             .with_context(|| format!("creating log directory {}", spec.log_dir.display()))?;
+        let links = Links::new(spec)?;
+        let bus = Bus::open(&links.launcher)
+            .await
+            .context("opening the launcher's Zenoh session")?;
+        let reports = bus.subscribe::<Report>(&keys.report()).await?;
+        let stop = stop_signals()?;
 
         let bins = &spec.bin_dir;
         let needed: &[&str] = if spec.learner.is_some() {
@@ -157,23 +253,16 @@ impl Swarm {
                 );
             }
         }
-        let common = |cmd: &mut Command| {
-            cmd.args([
-                "--run",
-                &run,
-                "--connect",
-                &seed,
-                "--lease-ms",
-                &spec.lease_ms.to_string(),
-                "--exit-with-stdin",
-            ]);
+        let common = |cmd: &mut Command, role: Role| {
+            cmd.args(["--run", &run, "--exit-with-stdin"]);
+            cmd.args(links.child_args(role));
             if let Some(e) = &spec.experiment {
                 cmd.arg("--experiment").arg(e);
             }
         };
         let mut children: Vec<(String, Child)> = Vec::new();
         let mut world = Command::new(bins.join("sb-world"));
-        common(&mut world);
+        common(&mut world, Role::World);
         if let Some(n) = spec.episodes {
             world.args(["--episodes", &n.to_string()]);
         }
@@ -181,7 +270,7 @@ impl Swarm {
         children.push((WORLD.to_owned(), spawn_logged(world, &spec.log_dir, WORLD)?));
         for i in 0..spec.agents {
             let mut agent = Command::new(bins.join("sb-agent"));
-            common(&mut agent);
+            common(&mut agent, Role::Agent(AgentId::try_from(i)?));
             agent.args(["--id", &i.to_string()]);
             agent.args(&spec.agent_args);
             let name = format!("agent {i}");
@@ -192,7 +281,7 @@ impl Swarm {
         }
         if let Some(learner_spec) = &spec.learner {
             let mut learner = Command::new(bins.join("sb-learner"));
-            common(&mut learner);
+            common(&mut learner, Role::Learner);
             learner.arg("--run-dir").arg(&learner_spec.run_dir);
             if learner_spec.resume {
                 learner.arg("--resume");
@@ -216,9 +305,11 @@ impl Swarm {
         }
         Ok(Self {
             keys,
+            seed: links.seed,
             bus,
             reports,
             exits,
+            children_gone: false,
             pids,
             stop,
             _lifelines: lifelines,
@@ -228,21 +319,29 @@ impl Swarm {
 
     /// The next event; an error if the launcher was sent SIGINT or SIGTERM (the caller then
     /// shuts the swarm down, as after any error).
+    /// Once every child has exited (and each exit was an event), only reports and signals
+    /// remain: the world's last reports can arrive after the last exit is seen.
     pub async fn next(&mut self) -> Result<SwarmEvent> {
-        tokio::select! {
-            signal = stopped(&mut self.stop) => bail!("{signal}; stopping the swarm"),
-            report = self.reports.recv() => match report {
-                Some((_, Report::Episodes(list))) => Ok(SwarmEvent::Episodes(list)),
-                Some((_, Report::Done { decision_steps_per_s })) => Ok(SwarmEvent::Done { decision_steps_per_s }),
-                None => bail!("the launcher's Zenoh session closed"),
-            },
-            exit = self.exits.recv() => {
-                let Some((name, status)) = exit else { bail!("lost track of the children") };
-                let (how, success) = match status {
-                    Ok(s) => (describe(s), s.success()),
-                    Err(e) => (format!("could not be waited for: {e}"), false),
-                };
-                Ok(SwarmEvent::Exited { name, how, success })
+        loop {
+            tokio::select! {
+                signal = stopped(&mut self.stop) => bail!("{signal}; stopping the swarm"),
+                report = self.reports.recv() => return match report {
+                    Some((_, Report::Episodes(list))) => Ok(SwarmEvent::Episodes(list)),
+                    Some((_, Report::Done { decision_steps_per_s, refused })) => {
+                        Ok(SwarmEvent::Done { decision_steps_per_s, refused })
+                    }
+                    None => bail!("the launcher's Zenoh session closed"),
+                },
+                exit = self.exits.recv(), if !self.children_gone => match exit {
+                    Some((name, status)) => {
+                        let (how, success) = match status {
+                            Ok(s) => (describe(s), s.success()),
+                            Err(e) => (format!("could not be waited for: {e}"), false),
+                        };
+                        return Ok(SwarmEvent::Exited { name, how, success });
+                    }
+                    None => self.children_gone = true,
+                },
             }
         }
     }

@@ -191,6 +191,8 @@ pub async fn run(
         // Everything that arrived, before deciding what to do.
         while let Some((key, batch)) = transitions.try_recv() {
             take_batch(
+                bus,
+                keys,
                 &key,
                 &batch,
                 &mut session.replay,
@@ -298,7 +300,7 @@ pub async fn run(
         }
         tokio::select! {
             batch = transitions.recv() => match batch {
-                Some((key, batch)) => take_batch(&key, &batch, &mut session.replay, &mut accounting, &mut streams),
+                Some((key, batch)) => take_batch(bus, keys, &key, &batch, &mut session.replay, &mut accounting, &mut streams),
                 None => break "the Zenoh session closed",
             },
             report = reports.recv() => match report {
@@ -342,14 +344,18 @@ pub async fn run(
 }
 
 fn take_batch(
+    bus: &Bus,
+    keys: &Keys,
     key: &str,
     batch: &TransitionBatch,
     replay: &mut Replay,
     accounting: &mut Accounting,
     streams: &mut Streams,
 ) {
-    if Keys::trailing_agent(key) != Some(batch.agent) {
-        tracing::warn!(%key, agent = batch.agent, "transitions under another agent's key; dropped");
+    if bus
+        .from_agent(keys, key, batch.agent, streams.agents())
+        .is_none()
+    {
         return;
     }
     accounting.record(batch);

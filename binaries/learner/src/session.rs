@@ -90,7 +90,7 @@ fn resumed(
     let online = checkpoint::load_online(dir, config)?;
     let target = checkpoint::load_target(dir, config)?;
     let trainer = Trainer::try_from_nets(online, target, learning_rate)?;
-    let trainer = match (checkpoint::load_mixers(dir)?, mixer_config) {
+    let mut trainer = match (checkpoint::load_mixers(dir)?, mixer_config) {
         (Some((mixer, target)), Some(want)) if mixer.config() == &want => {
             trainer.with_mixer(mixer, target, learning_rate)?
         }
@@ -101,6 +101,12 @@ fn resumed(
             found.as_ref().map(|(m, _)| m.config())
         ),
     };
+    if !checkpoint::load_optimizer(dir, &mut trainer)? {
+        tracing::warn!(
+            "the checkpoint has no optimiser state (written before it was kept): Adam's moments \
+             start afresh"
+        );
+    }
     tracing::info!(
         gradient_steps = state.gradient_steps,
         env_steps = state.env_steps,

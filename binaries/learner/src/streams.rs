@@ -25,6 +25,11 @@ impl Streams {
         }
     }
 
+    /// How many agents' streams are watched.
+    pub fn agents(&self) -> usize {
+        self.last.len()
+    }
+
     /// Transitions of `agent` arrived at `now` (agents out of range are ignored).
     pub fn heard(&mut self, agent: usize, now: Instant) {
         if let Some(last) = self.last.get_mut(agent) {

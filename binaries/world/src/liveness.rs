@@ -44,6 +44,14 @@ impl Liveness {
         std::mem::replace(&mut self.silent[agent], false)
     }
 
+    /// Liveliness says `agent` is present again: true if it was silent (the caller sends it
+    /// events again; what it owed was released with it).
+    pub fn back(&mut self, agent: usize) -> bool {
+        self.silent
+            .get_mut(agent)
+            .is_some_and(|silent| std::mem::replace(silent, false))
+    }
+
     /// `agent` is gone (liveliness) or has been released: not waited for, silent.
     pub fn lost(&mut self, agent: usize) {
         if let Some(since) = self.awaiting_since.get_mut(agent) {
@@ -114,6 +122,9 @@ mod tests {
         l.lost(0);
         assert_eq!(l.next_deadline(), None);
         assert!(l.expire(5_000).is_empty());
+        assert!(l.back(0), "back by liveliness");
+        assert!(!l.back(0), "once");
+        l.lost(0);
         assert!(l.heard(0, 6_000, true), "heard from again");
         assert_eq!(l.next_deadline(), Some(7_000));
         // Out-of-range ids (a key naming no agent) change nothing.

@@ -1,6 +1,7 @@
 //! `sb-world`: the world process. Normally started by `swarmbridge run`; can be started by hand
 //! on any host that reaches the swarm's Zenoh network.
 
+use std::net::SocketAddr;
 use std::path::PathBuf;
 
 use anyhow::Result;
@@ -8,11 +9,12 @@ use clap::Parser;
 use swarmbridge_bus::ProcessArgs;
 use swarmbridge_experiment::Experiment;
 use swarmbridge_sim::recording::RecordEvery;
-use swarmbridge_world::node::RecordTo;
+use swarmbridge_world::recorder::RecordTo;
 
 /// The world process: arenas, dynamics, targets, radio, reward, audit.
 #[derive(Debug, Parser)]
 #[command(name = "sb-world", version)]
+#[command(group(clap::ArgGroup::new("outputs").multiple(true).args(["record", "foxglove"])))]
 struct Args {
     /// Experiment file; the documented default if omitted.
     #[arg(long)]
@@ -24,13 +26,22 @@ struct Args {
     /// a resumed training's launcher passes its session's).
     #[arg(long)]
     first_episode: Option<usize>,
-    /// Record every arena to this file (JSON lines, docs/recording.md).
+    /// Record every arena to this file: MCAP for Foxglove if its name ends in `.mcap`, JSON lines
+    /// otherwise (docs/recording.md). Repeat to write several from the same run.
     #[arg(long, value_name = "FILE")]
-    record: Option<PathBuf>,
-    /// Frames of the recording: at the end of each "decision" step, or after every
-    /// "integration" step (what the audit saw; far larger).
-    #[arg(long, default_value_t = RecordEvery::Decision, requires = "record")]
+    record: Vec<PathBuf>,
+    /// Frames of the recordings and of the live view: at the end of each "decision" step, or
+    /// after every "integration" step (what the audit saw; far larger).
+    #[arg(long, default_value_t = RecordEvery::Decision, requires = "outputs")]
     record_every: RecordEvery,
+    /// When every episode has run, write their summary to this file (the fields of
+    /// `swarmbridge run --json`): a swarm started by hand has its result without a launcher.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Serve every arena live over Foxglove's WebSocket protocol at this address (e.g.
+    /// 127.0.0.1:8765; port 0 picks a free one, logged at start).
+    #[arg(long, value_name = "ADDR")]
+    foxglove: Option<SocketAddr>,
     #[command(flatten)]
     process: ProcessArgs,
 }
@@ -51,12 +62,21 @@ async fn main() -> Result<()> {
         );
     }
     experiment.validate()?;
-    let record = args.record.map(|path| RecordTo {
-        path,
+    let record = Some(RecordTo {
+        paths: args.record,
         every: args.record_every,
-    });
+        foxglove: args.foxglove,
+    })
+    .filter(|to| !to.is_empty());
     swarmbridge_bus::serve(&args.process, |bus, keys| async move {
-        swarmbridge_world::node::run(&bus, &keys, &experiment, record.as_ref()).await
+        swarmbridge_world::node::run(
+            &bus,
+            &keys,
+            &experiment,
+            record.as_ref(),
+            args.json.as_deref(),
+        )
+        .await
     })
     .await
 }

@@ -1,22 +1,23 @@
 //! The world process's I/O shell: Zenoh in, [`ArenaRunner`]s in the middle, Zenoh out.
 
 use std::collections::BTreeMap;
-use std::io::BufWriter;
-use std::path::PathBuf;
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use swarmbridge_bus::Bus;
+use swarmbridge_dashboard::RunSummary;
 use swarmbridge_experiment::{Clock, Experiment};
 use swarmbridge_protocol::keys::Keys;
 use swarmbridge_protocol::learning::{Pace, Progress};
 use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::swarm::{AgentToWorld, ArenaEvent, Control, Report, WorldToAgent};
-use swarmbridge_sim::recording::{Header, RecordEvery, RecordingWriter};
+use swarmbridge_sim::recording::Header;
 use swarmbridge_task::arena::Arena;
 use swarmbridge_uav::Design;
 
 use crate::liveness::Liveness;
+use crate::recorder::{RecordTo, Recorder};
 use crate::runner::{ArenaRunner, advance_lockstep};
 
 /// How long the world waits for every agent to appear before giving up.
@@ -26,58 +27,14 @@ const HELD_LONG: Duration = Duration::from_secs(10);
 /// How often a held world repeats its unchanged progress to the learner.
 const PROGRESS_REPEAT: Duration = Duration::from_millis(500);
 
-/// Where and how often the world records its arenas (DESIGN §6, `docs/recording.md`).
-#[derive(Debug, Clone)]
-pub struct RecordTo {
-    /// The recording's file (created, or replaced).
-    pub path: PathBuf,
-    /// The frame rate.
-    pub every: RecordEvery,
-}
-
-/// An open recording.
-struct Recorder {
-    writer: RecordingWriter<BufWriter<std::fs::File>>,
-    path: PathBuf,
-}
-
-impl Recorder {
-    fn create(to: &RecordTo, header: &Header) -> Result<Self> {
-        let file = std::fs::File::create(&to.path)
-            .with_context(|| format!("creating the recording {}", to.path.display()))?;
-        let writer = RecordingWriter::new(BufWriter::new(file), header)
-            .with_context(|| format!("writing {}", to.path.display()))?;
-        Ok(Self {
-            writer,
-            path: to.path.clone(),
-        })
-    }
-
-    /// Writes the frames the arenas kept. Plain blocking writes on the runtime's thread: they go
-    /// to a buffer, and the world's loop is the only task of this process that could wait.
-    fn write(&mut self, runners: &mut [ArenaRunner]) -> Result<()> {
-        for frame in runners.iter_mut().flat_map(ArenaRunner::take_frames) {
-            self.writer
-                .write(&frame)
-                .with_context(|| format!("writing {}", self.path.display()))?;
-        }
-        Ok(())
-    }
-
-    fn finish(mut self, runners: &mut [ArenaRunner]) -> Result<()> {
-        self.write(runners)?;
-        self.writer
-            .flush()
-            .with_context(|| format!("writing {}", self.path.display()))
-    }
-}
-
-/// Runs an experiment's arenas to completion over the bus, recording them if asked.
+/// Runs an experiment's arenas to completion over the bus, recording them if asked, and writes
+/// the summary of every episode to `result` (the fields of `swarmbridge run --json`) if given.
 pub async fn run(
     bus: &Bus,
     keys: &Keys,
     experiment: &Experiment,
     record: Option<&RecordTo>,
+    result: Option<&Path>,
 ) -> Result<()> {
     let n = experiment.task.agents;
     let model = experiment.model_config()?;
@@ -92,9 +49,12 @@ pub async fn run(
         }
         runners.push(runner);
     }
-    let mut recorder = record
-        .map(|to| Recorder::create(to, &Header::new(experiment, model, &design, to.every)))
-        .transpose()?;
+    let mut recorder = match record {
+        Some(to) => {
+            Some(Recorder::create(to, &Header::new(experiment, model, &design, to.every)).await?)
+        }
+        None => None,
+    };
 
     let _token = bus.token(&keys.alive_world()).await?;
     let mut inbox = bus.subscribe::<AgentToWorld>(&keys.world_inbox()).await?;
@@ -135,6 +95,8 @@ pub async fn run(
     let now_us = || started.elapsed().as_micros() as u64;
     let mut events: Vec<(AgentId, ArenaEvent)> = Vec::new();
     let mut reports = Vec::new();
+    // Every episode's report, for `result`.
+    let mut finished = Vec::new();
     let mut liveness = Liveness::new(n, experiment.run.reply_timeout_ms * 1000);
     let mut held_since: Option<Instant> = None;
     let mut last_held_log = Instant::now();
@@ -165,6 +127,9 @@ pub async fn run(
         }
         send_events(bus, keys, &mut events, &mut liveness, now_us()).await?;
         if !reports.is_empty() {
+            if result.is_some() {
+                finished.extend_from_slice(&reports);
+            }
             bus.put(
                 &keys.report(),
                 &Report::Episodes(std::mem::take(&mut reports)),
@@ -215,10 +180,10 @@ pub async fn run(
             }
             message = inbox.recv() => {
                 let Some((key, batch)) = message else { bail!("the Zenoh session closed") };
-                apply(&mut runners, &key, &batch, &mut liveness, now_us());
+                apply(bus, keys, &mut runners, &key, &batch, &mut liveness, now_us());
                 // Take every reply already here before advancing: one round serves them all.
                 while let Some((key, batch)) = inbox.try_recv() {
-                    apply(&mut runners, &key, &batch, &mut liveness, now_us());
+                    apply(bus, keys, &mut runners, &key, &batch, &mut liveness, now_us());
                 }
             }
             Some((_, p)) = pace.recv() => {
@@ -231,12 +196,20 @@ pub async fn run(
                 }
             }
             change = alive.recv() => {
-                if let Some((key, false)) = change
+                if let Some((key, up)) = change
                     && let Some(i) = Keys::trailing_agent(&key).map(usize::from).filter(|&i| i < n)
                 {
-                    tracing::warn!(agent = i, "agent lost (liveliness); releasing it");
-                    liveness.lost(i);
-                    release(&mut runners, i);
+                    if !up {
+                        tracing::warn!(agent = i, "agent lost (liveliness); releasing it");
+                        liveness.lost(i);
+                        release(&mut runners, i);
+                    } else if liveness.back(i) {
+                        // Back after a partition: its next events are the next decision step's.
+                        tracing::info!(agent = i, "agent back (liveliness)");
+                        for r in &mut runners {
+                            r.set_responsive(i);
+                        }
+                    }
                 }
             }
             command = control.recv() => {
@@ -262,7 +235,31 @@ pub async fn run(
     }
     let steps: u64 = runners.iter().map(ArenaRunner::decision_steps).sum();
     let rate = steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
-    tracing::info!(decision_steps = steps, rate, "every episode has run");
+    let refused = bus.counters().snapshot().refused;
+    tracing::info!(
+        decision_steps = steps,
+        rate,
+        refused,
+        "every episode has run"
+    );
+    if let Some(path) = result {
+        let summary = RunSummary {
+            experiment: experiment.name.clone(),
+            refused_messages: refused,
+            ..RunSummary::of(finished, rate)
+        };
+        summary
+            .write_json(path)
+            .with_context(|| format!("writing the result file {}", path.display()))?;
+        tracing::info!(
+            episodes = summary.episodes,
+            coverage = summary.coverage_mean,
+            safety_violations = summary.safety_violations,
+            collisions = summary.collisions,
+            result = %path.display(),
+            "result written"
+        );
+    }
     // Before `Done`, so that a learner counts every step even if their transitions were lost.
     bus.put(&keys.progress(), &Progress { env_steps: steps })
         .await?;
@@ -270,6 +267,7 @@ pub async fn run(
         &keys.report(),
         &Report::Done {
             decision_steps_per_s: rate,
+            refused,
         },
     )
     .await?;
@@ -306,6 +304,8 @@ async fn send_events(
 }
 
 fn apply(
+    bus: &Bus,
+    keys: &Keys,
     runners: &mut [ArenaRunner],
     key: &str,
     batch: &AgentToWorld,
@@ -313,11 +313,7 @@ fn apply(
     now_us: u64,
 ) {
     let n = runners.first().map_or(0, |r| r.arena().config().agents);
-    let Some(agent) = Keys::trailing_agent(key)
-        .map(usize::from)
-        .filter(|&i| i < n)
-    else {
-        tracing::warn!(%key, "reply from an unknown agent; dropped");
+    let Some(agent) = bus.from_agent(keys, key, batch.agent, n).map(usize::from) else {
         return;
     };
     for reply in &batch.replies {

@@ -3,6 +3,8 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
+use swarmbridge_protocol::keys::{Keys, Role};
+use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::{Message, decode, encode};
 use tokio::sync::mpsc;
 use zenoh::qos::CongestionControl;
@@ -16,6 +18,7 @@ pub struct Counters {
     sent: AtomicU64,
     received: AtomicU64,
     dropped: AtomicU64,
+    refused: AtomicU64,
 }
 
 /// A snapshot of [`Counters`].
@@ -27,6 +30,9 @@ pub struct CountSnapshot {
     pub received: u64,
     /// Messages received and dropped (malformed, oversized, wrong version or kind, invalid).
     pub dropped: u64,
+    /// Messages decoded but refused by their receiver: their key names a sender they cannot
+    /// have come from ([`Bus::refuse`]).
+    pub refused: u64,
 }
 
 impl Counters {
@@ -36,6 +42,7 @@ impl Counters {
             sent: self.sent.load(Ordering::Relaxed),
             received: self.received.load(Ordering::Relaxed),
             dropped: self.dropped.load(Ordering::Relaxed),
+            refused: self.refused.load(Ordering::Relaxed),
         }
     }
 }
@@ -65,6 +72,38 @@ impl Bus {
     /// This process's message counts.
     pub fn counters(&self) -> &Arc<Counters> {
         &self.counters
+    }
+
+    /// Refuses a message that arrived on `key` but cannot have come from the sender the key
+    /// names (`why`): counted and logged, never acted on. The transport's access control keeps
+    /// such messages out; this is the check behind it.
+    pub fn refuse(&self, key: &str, why: &str) {
+        self.counters.refused.fetch_add(1, Ordering::Relaxed);
+        tracing::warn!(%key, why, "refused a message: its key names another sender");
+    }
+
+    /// The agent a message on `key` comes from: the one its key names, when that is an agent of
+    /// a swarm of `agents` and the message itself says it is that agent (`claimed`). Anything
+    /// else is refused and counted, because the access control lets agent i put only on keys
+    /// that name i, so a body naming another agent is a forgery or a bug.
+    pub fn from_agent(
+        &self,
+        keys: &Keys,
+        key: &str,
+        claimed: AgentId,
+        agents: usize,
+    ) -> Option<AgentId> {
+        match keys.sender(key) {
+            Some(Role::Agent(i)) if usize::from(i) < agents && i == claimed => Some(i),
+            Some(Role::Agent(i)) if usize::from(i) < agents => {
+                self.refuse(key, &format!("a message of agent {claimed}"));
+                None
+            }
+            _ => {
+                self.refuse(key, "not an agent of this swarm");
+                None
+            }
+        }
     }
 
     /// Encodes and puts a message. Blocking congestion control: the swarm's messages are small and

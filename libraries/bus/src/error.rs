@@ -13,6 +13,14 @@ pub enum BusError {
         /// Zenoh's message.
         message: String,
     },
+    /// A Zenoh configuration file could not be read.
+    #[error("Zenoh configuration file {path}: {message}")]
+    ConfigFile {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Zenoh's message.
+        message: String,
+    },
     /// Zenoh failed to open the session or declare an entity.
     #[error("zenoh: {0}")]
     Zenoh(String),

@@ -24,4 +24,4 @@ pub use config::{Autoconnect, BusConfig, Mode};
 pub use error::BusError;
 pub use liveliness::Liveliness;
 pub use logging::init_logging;
-pub use process::{JoinError, ProcessArgs, free_loopback_port, serve};
+pub use process::{JoinError, ProcessArgs, free_loopback_port, free_loopback_udp_port, serve};

@@ -1,5 +1,7 @@
 //! The life of a swarm process: its run, its session, and leaving with its launcher.
 
+use std::time::Duration;
+
 use crate::args::BusArgs;
 use crate::bus::Bus;
 use crate::error::BusError;
@@ -8,6 +10,13 @@ use crate::error::BusError;
 /// in advance (tests, the launcher). Processes that only need *a* port listen on port 0.
 pub fn free_loopback_port() -> std::io::Result<u16> {
     Ok(std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port())
+}
+
+/// A UDP port on 127.0.0.1 that was free a moment ago, as [`free_loopback_port`]: for a QUIC seed.
+pub fn free_loopback_udp_port() -> std::io::Result<u16> {
+    Ok(std::net::UdpSocket::bind("127.0.0.1:0")?
         .local_addr()?
         .port())
 }
@@ -65,9 +74,19 @@ where
     } else {
         body(bus.clone(), keys).await
     };
-    bus.close().await.ok();
+    // Bounded: over QUIC (UDP) a peer that was killed sends no reset, and closing its link
+    // waits out a timeout; a process that has done its work leaves rather than hang on that.
+    if tokio::time::timeout(CLOSE_GRACE, bus.close())
+        .await
+        .is_err()
+    {
+        tracing::warn!(grace = ?CLOSE_GRACE, "the Zenoh session did not close in time; leaving");
+    }
     result
 }
+
+/// How long a process waits for its Zenoh session to close before it leaves anyway.
+const CLOSE_GRACE: Duration = Duration::from_secs(2);
 
 /// Resolves when stdin reaches its end or cannot be read; never if no thread can watch it.
 async fn stdin_closed() {

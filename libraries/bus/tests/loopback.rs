@@ -26,11 +26,11 @@ impl Message for Ping {
 async fn pair() -> (Bus, Bus) {
     let port = free_loopback_port().unwrap();
     let seed = BusConfig {
-        listen: vec![format!("tcp/127.0.0.1:{port}")],
+        listen: Some(vec![format!("tcp/127.0.0.1:{port}")]),
         ..BusConfig::default()
     };
     let joiner = BusConfig {
-        connect: vec![format!("tcp/127.0.0.1:{port}")],
+        connect: Some(vec![format!("tcp/127.0.0.1:{port}")]),
         ..BusConfig::default()
     };
     let a = Bus::open(&seed).await.unwrap();

@@ -28,6 +28,14 @@ pub enum DashboardError {
         /// Why the line did not parse.
         source: serde_json::Error,
     },
+    /// A run summary is not the JSON of one.
+    #[error("{} is not a run summary: {source}", .path.display())]
+    BadSummary {
+        /// The file.
+        path: PathBuf,
+        /// Why it did not parse.
+        source: serde_json::Error,
+    },
     /// A metric could not be encoded as JSON.
     #[error("cannot encode metric {tag:?} for {}: {source}", .path.display())]
     Encode {

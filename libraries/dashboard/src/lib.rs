@@ -2,7 +2,8 @@
 //! JSON-lines log ([`jsonl`]) that the `report` command and scripts read back, and TensorBoard
 //! event files ([`tensorboard`]) to watch a run live. The metric names are fixed in [`tags`] so
 //! that curves from different processes and runs line up. [`report`] turns runs into the Markdown
-//! table and SVG curves of the results.
+//! table and SVG curves of the results, and [`stats`] gives their confidence intervals and tests;
+//! [`summary`] is a run's result file.
 //!
 //! Neither format needs a heavy dependency: the TensorBoard protobuf is encoded by hand (four
 //! fields), and the charts are plain SVG text.
@@ -11,6 +12,8 @@ mod dashboard;
 mod error;
 pub mod jsonl;
 pub mod report;
+pub mod stats;
+pub mod summary;
 pub mod tags;
 pub mod tensorboard;
 #[cfg(test)]
@@ -19,6 +22,7 @@ mod test_util;
 pub use dashboard::Dashboard;
 pub use error::DashboardError;
 pub use jsonl::{MetricsLog, Scalar, read_metrics};
+pub use summary::RunSummary;
 pub use tensorboard::EventWriter;
 
 /// Seconds since the Unix epoch, as both formats record it. A clock set before 1970 gives 0 rather

@@ -7,6 +7,6 @@ pub mod series;
 pub mod table;
 mod ticks;
 
-pub use chart::line_chart;
-pub use series::{Series, smooth};
+pub use chart::{banded_chart, line_chart};
+pub use series::{Banded, Series, band_over_runs, binned, smooth};
 pub use table::{TableRow, markdown_table};

@@ -435,11 +435,15 @@ mod shipped {
                 "approach-a",
                 "approach-a-demo",
                 "approach-a-node",
+                "approach-a-node-demo",
                 "approach-a-qmix",
                 "approach-a-vdn",
                 "approach-b",
+                "approach-b-demo",
                 "approach-c",
+                "approach-c-demo",
                 "baseline",
+                "baseline-demo",
                 "default"
             ]
         );

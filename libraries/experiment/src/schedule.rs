@@ -17,6 +17,26 @@ impl LearningConfig {
         self.epsilon_start * (self.epsilon_end / self.epsilon_start).powf(progress)
     }
 
+    /// This training's first `env_steps` environment steps as a training of their own: ε and the
+    /// learning rate follow exactly the schedules they have here, and the run ends there. The
+    /// ε decay is re-expressed over the shorter run (its end value is where this one's decay has
+    /// come by then, or its own end if the decay is over), and so is the rate's.
+    pub fn cut_at(&self, env_steps: u64) -> Self {
+        let mut cut = self.clone();
+        cut.env_steps = env_steps;
+        let decay = self.epsilon_decay_fraction * self.env_steps as f64;
+        if (env_steps as f64) < decay {
+            cut.epsilon_decay_fraction = 1.0;
+            cut.epsilon_end = self.epsilon(env_steps);
+        } else {
+            cut.epsilon_decay_fraction = decay / env_steps as f64;
+        }
+        cut.learning_rate_end = self
+            .learning_rate_end
+            .map(|_| self.learning_rate_at(env_steps));
+        cut
+    }
+
     /// The learning rate after `env_steps` environment steps (see `learning_rate_end`).
     pub fn learning_rate_at(&self, env_steps: u64) -> f64 {
         let Some(end) = self.learning_rate_end else {
@@ -116,6 +136,43 @@ pub fn finished(config: &LearningConfig, c: &Counters) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_cut_training_keeps_the_schedules_it_had() {
+        let full = LearningConfig {
+            learning_rate_end: Some(1e-4),
+            ..LearningConfig::default()
+        };
+        for cut_at in [400_000, 600_000, 800_000] {
+            let cut = full.cut_at(cut_at);
+            assert_eq!(cut.env_steps, cut_at);
+            for t in (0..cut_at).step_by(997) {
+                let (e, c) = (full.epsilon(t), cut.epsilon(t));
+                assert!(
+                    (e - c).abs() < 1e-12 * e,
+                    "ε at {t} of {cut_at}: {e} against {c}"
+                );
+                let (e, c) = (full.learning_rate_at(t), cut.learning_rate_at(t));
+                assert!(
+                    (e - c).abs() < 1e-12 * e,
+                    "rate at {t} of {cut_at}: {e} against {c}"
+                );
+            }
+        }
+        // 400k of 1M: ε has come to 0.05^(4/6), the rate to 1e-3 · 0.1^0.4.
+        let cut = full.cut_at(400_000);
+        assert!((cut.epsilon_end - 0.135_720_880_829_745_34).abs() < 1e-12);
+        assert!((cut.learning_rate_end.unwrap() - 3.981_071_705_534_972e-4).abs() < 1e-15);
+        // The control: shortening env_steps alone compresses both schedules.
+        let mut short = full.clone();
+        short.env_steps = 400_000;
+        assert!(short.epsilon(200_000) < 0.5 * full.epsilon(200_000));
+        // A constant rate stays constant.
+        assert_eq!(
+            LearningConfig::default().cut_at(1000).learning_rate_end,
+            None
+        );
+    }
 
     #[test]
     fn epsilon_decays_exponentially_then_holds() {

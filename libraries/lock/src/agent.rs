@@ -238,6 +238,11 @@ impl<S: Copy> LockAgent<S> {
         self.peers.claims()
     }
 
+    /// The conservative view of `neighbour`, if heard from (see [`Self::claims`]).
+    pub fn claim(&self, neighbour: AgentId) -> Option<Claim<S>> {
+        self.peers.claim(neighbour)
+    }
+
     /// Every lock this agent has granted that is live at `now_us`: the attempt it backs and when
     /// its freeze lease runs out.
     pub fn freezes(&self, now_us: u64) -> impl Iterator<Item = (AttemptId, u64)> + '_ {

@@ -15,11 +15,13 @@ mod agent;
 mod attempt;
 mod claim;
 mod config;
+mod lost;
 mod output;
 mod peers;
 
 pub use agent::LockAgent;
 pub use claim::Claim;
 pub use config::{ConfigError, LockConfig};
+pub use lost::{MustWait, Neighbourhood, may_bypass};
 pub use output::{AbortReason, BeginError, Output};
 pub use swarmbridge_protocol::lock::{AgentId, AttemptId, LockMessage, Priority, Setpoint};

@@ -159,6 +159,11 @@ impl<S: Copy> Peers<S> {
         self.by_id.iter().map(|(&id, p)| (id, p.claim))
     }
 
+    /// The claim on `neighbour`, if heard from.
+    pub(crate) fn claim(&self, neighbour: AgentId) -> Option<Claim<S>> {
+        self.by_id.get(&neighbour).map(|p| p.claim)
+    }
+
     fn newest(&self, agent: AgentId) -> Option<Newest> {
         self.by_id.get(&agent).and_then(|p| p.newest)
     }

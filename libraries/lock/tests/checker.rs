@@ -10,7 +10,7 @@
 mod model;
 
 use model::explore::{Property, explore};
-use model::scope::{Channels, Faults, Sabotage, Scope};
+use model::scope::{Channels, Faults, LostRule, Sabotage, Scope};
 use swarmbridge_lock::AgentId;
 
 fn path(n: AgentId) -> Vec<(AgentId, AgentId)> {
@@ -35,6 +35,7 @@ fn three(faults: Faults, attempts: Option<u8>) -> Scope {
         attempts,
         deferred_resolve: true,
         sabotage: None,
+        lost: LostRule::Request,
     }
 }
 

@@ -10,7 +10,7 @@
 mod model;
 
 use model::explore::{Property, Report, explore, walk};
-use model::scope::{Channels, Faults, Sabotage, Scope};
+use model::scope::{Channels, Faults, LostRule, Sabotage, Scope};
 use swarmbridge_lock::AgentId;
 
 /// Every pair of the first `n` agents are radio neighbours.
@@ -44,6 +44,7 @@ fn three(edges: Vec<(AgentId, AgentId)>, faults: Faults) -> Scope {
         attempts: None,
         deferred_resolve: true,
         sabotage: None,
+        lost: LostRule::Request,
     }
 }
 
@@ -250,4 +251,79 @@ fn safety_does_not_rest_on_the_lease_relation_when_neighbours_agree() {
         sabotage: Some(Sabotage::FreezeLapsesEarly),
         ..scope
     });
+}
+
+/// Crashes and partitions: a crash, and a false loss each way (the two sides of a cut link).
+const LOSSES: Faults = Faults {
+    crashes: 1,
+    false_losses: 2,
+    ..TIME
+};
+
+/// Three neighbours, 0 and 1 contending and 2 a pure granter, with `attempts` each, under `rule`.
+fn losing(name: &'static str, rule: LostRule, faults: Faults, attempts: u8) -> Scope {
+    Scope {
+        name,
+        lost: rule,
+        moves: vec![vec![2], vec![3], vec![]],
+        attempts: Some(attempts),
+        ..three(complete(3), faults)
+    }
+}
+
+#[test]
+fn a_lost_neighbour_of_higher_id_is_bypassed_safely_through_crashes_and_partitions() {
+    let scope = losing(
+        "bypass: 3 all neighbours (2 moving), a crash and a partition",
+        LostRule::Bypass,
+        LOSSES,
+        1,
+    );
+    let report = check(&scope);
+    println!(
+        "{}: {} commits bypassing a lost neighbour, {} quiescent worlds held back",
+        scope.name, report.bypassing_commits, report.held_back
+    );
+    assert!(report.bypassing_commits > 0, "the rule is exercised");
+    let faults = Faults {
+        drops: 2,
+        duplicates: 2,
+        crashes: 1,
+        false_losses: 3,
+        timeouts: true,
+    };
+    let scope = Scope {
+        name: "bypass: 4 all neighbours, two moves each, every fault, overtaking",
+        moves: vec![vec![1, 0], vec![2, 4], vec![5, 7], vec![7, 10]],
+        channels: Channels::Overtaking(2),
+        attempts: Some(4),
+        lost: LostRule::Bypass,
+        ..four("", complete(4), faults)
+    };
+    let walks = walk(&scope, 0x5eed, 2_000).unwrap_or_else(|v| panic!("{}: {v:?}", scope.name));
+    println!("{}: {walks:?}", scope.name);
+}
+
+/// What the rule is for: under the strict one, an agent waits for as long as a neighbour is lost.
+#[test]
+fn the_strict_rule_stalls_where_the_bypass_goes_on() {
+    let scope = losing("strict: a crash and a partition", LostRule::Wait, LOSSES, 1);
+    assert_eq!(caught(&scope), Property::Stall);
+}
+
+/// The negative control: on the two sides of a cut link, each bypassing the other, both move into
+/// the space between.
+#[test]
+fn bypassing_a_lost_neighbour_of_any_id_is_caught() {
+    let partition = Faults {
+        crashes: 0,
+        ..LOSSES
+    };
+    let scope = losing(
+        "unsafe: bypass any lost neighbour",
+        LostRule::BypassAny,
+        partition,
+        2,
+    );
+    assert_eq!(caught(&scope), Property::Safety);
 }

@@ -18,7 +18,7 @@ use serde::de::DeserializeOwned;
 
 /// Version of the wire contract. Bumped on any incompatible change; peers of another version are
 /// refused at decode, so a mixed deployment fails loudly instead of misreading messages.
-pub const PROTOCOL_VERSION: u16 = 1;
+pub const PROTOCOL_VERSION: u16 = 2;
 
 const MAGIC: [u8; 2] = *b"SB";
 const HEADER_BYTES: usize = 6;

@@ -17,6 +17,12 @@
 //! | `sb/<run>/progress` | [`Progress`](crate::learning::Progress) | world → learner |
 //! | `sb/<run>/alive/world`, `sb/<run>/alive/agent/<i>`, `sb/<run>/alive/learner` | liveliness tokens | each process |
 //!
+//! Every key is owned by one [`Role`]: only that process may put on it (or hold the liveliness
+//! token), and its certificate's common name is [`Role::name`]. [`Keys::owned_by`] lists what each
+//! role owns, which is what the swarm's access control allows and nothing more; [`Keys::sender`]
+//! tells a receiver which role a key names, so it can refuse a message whose payload names
+//! another.
+//!
 //! Subscriptions: agent i listens on `sb/<run>/agent/<i>/world` and `sb/<run>/agent/<i>/peer/*`;
 //! the world on `sb/<run>/world/**`; the learner on `sb/<run>/learner/**`, `sb/<run>/report` and
 //! `sb/<run>/progress`;
@@ -24,6 +30,50 @@
 //! every process on `sb/<run>/control`.
 
 use crate::lock::AgentId;
+
+/// The processes of a swarm, as the keys name them: who may send what.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Role {
+    /// `sb-world`.
+    World,
+    /// `sb-agent --id i`.
+    Agent(AgentId),
+    /// `sb-learner`.
+    Learner,
+    /// The `swarmbridge` launcher (the only sender of [`Control`](crate::swarm::Control)).
+    Launcher,
+}
+
+impl Role {
+    /// The identity of the role: the common name of its certificate, and the subject of the
+    /// access-control rules that let it send.
+    pub fn name(self) -> String {
+        match self {
+            Self::World => "world".to_owned(),
+            Self::Agent(i) => format!("agent-{i}"),
+            Self::Learner => "learner".to_owned(),
+            Self::Launcher => "launcher".to_owned(),
+        }
+    }
+
+    /// Every role of a swarm of `agents` agents.
+    pub fn all(agents: usize) -> impl Iterator<Item = Self> {
+        let agents = (0..agents).filter_map(|i| AgentId::try_from(i).ok().map(Self::Agent));
+        [Self::World, Self::Learner, Self::Launcher]
+            .into_iter()
+            .chain(agents)
+    }
+}
+
+/// What one role may send: the keys it puts on and the liveliness tokens it declares (key
+/// expressions, with `*` where any agent or run fits).
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Owned {
+    /// Keys of its messages.
+    pub puts: Vec<String>,
+    /// Keys of its liveliness tokens.
+    pub tokens: Vec<String>,
+}
 
 /// The keys of one run.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -43,6 +93,62 @@ impl Keys {
         Ok(Self {
             prefix: format!("sb/{run}"),
         })
+    }
+
+    /// The key expressions of every run at once (`sb/*/...`): what credentials made for a swarm
+    /// allow, whatever its run name.
+    pub fn every_run() -> Self {
+        Self {
+            prefix: "sb/*".to_owned(),
+        }
+    }
+
+    /// Everything of this run (every run for [`Self::every_run`]).
+    pub fn all(&self) -> String {
+        format!("{}/**", self.prefix)
+    }
+
+    /// What `role` may send, as key expressions of this run.
+    pub fn owned_by(&self, role: Role) -> Owned {
+        let p = &self.prefix;
+        match role {
+            Role::World => Owned {
+                puts: vec![format!("{p}/agent/*/world"), self.report(), self.progress()],
+                tokens: vec![self.alive_world()],
+            },
+            Role::Agent(i) => Owned {
+                puts: vec![
+                    self.world_from_agent(i),
+                    format!("{p}/agent/*/peer/{i}"),
+                    self.learner_from_agent(i),
+                ],
+                tokens: vec![self.alive_agent(i)],
+            },
+            Role::Learner => Owned {
+                puts: vec![self.weights(), self.pace()],
+                tokens: vec![self.alive_learner()],
+            },
+            Role::Launcher => Owned {
+                puts: vec![self.control()],
+                tokens: Vec::new(),
+            },
+        }
+    }
+
+    /// The role a message on `key` must come from, if the key is one of this run's and names a
+    /// sender: the agent a `.../world/agent/<i>`, `.../peer/<i>` or `.../learner/agent/<i>` key
+    /// ends in, or the world, learner or launcher for their keys.
+    pub fn sender(&self, key: &str) -> Option<Role> {
+        let rest = key.strip_prefix(self.prefix.as_str())?.strip_prefix('/')?;
+        let chunks: Vec<&str> = rest.split('/').collect();
+        let agent = |chunk: &str| chunk.parse().ok().map(Role::Agent);
+        match chunks.as_slice() {
+            ["agent", _, "world"] | ["report"] | ["progress"] => Some(Role::World),
+            ["world", "agent", i] | ["agent", _, "peer", i] | ["learner", "agent", i] => agent(i),
+            ["weights"] | ["pace"] => Some(Role::Learner),
+            ["control"] => Some(Role::Launcher),
+            _ => None,
+        }
     }
 
     /// World → agent `i`.
@@ -134,6 +240,47 @@ mod tests {
             k.world_from_agent(3)
                 .starts_with(k.world_inbox().trim_end_matches("**"))
         );
+    }
+
+    /// Every key of a role's own is named as sent by that role, and by no other; the patterns
+    /// of every run cover this run's keys.
+    #[test]
+    fn each_key_names_the_one_role_that_owns_it() {
+        let k = Keys::new("r1").unwrap();
+        let sent: Vec<(String, Role)> = vec![
+            (k.agent_from_world(2), Role::World),
+            (k.report(), Role::World),
+            (k.progress(), Role::World),
+            (k.world_from_agent(4), Role::Agent(4)),
+            (k.agent_from_peer(1, 4), Role::Agent(4)),
+            (k.learner_from_agent(4), Role::Agent(4)),
+            (k.weights(), Role::Learner),
+            (k.pace(), Role::Learner),
+            (k.control(), Role::Launcher),
+        ];
+        for (key, role) in &sent {
+            assert_eq!(k.sender(key), Some(*role), "{key}");
+            assert_eq!(Keys::new("r2").unwrap().sender(key), None, "another run's");
+            let owners: Vec<Role> = Role::all(5)
+                .filter(|&r| {
+                    Keys::every_run()
+                        .owned_by(r)
+                        .puts
+                        .iter()
+                        .any(|pattern| matches(pattern, key))
+                })
+                .collect();
+            assert_eq!(owners, [*role], "{key}");
+        }
+        assert_eq!(k.sender(&k.alive_agent(1)), None, "tokens are not messages");
+        assert_eq!(k.sender("sb/r1/world/agent/x"), None);
+    }
+
+    /// Zenoh's own matching, the one its access control applies to these patterns.
+    fn matches(pattern: &str, key: &str) -> bool {
+        let pattern = zenoh::key_expr::keyexpr::new(pattern).unwrap();
+        let key = zenoh::key_expr::keyexpr::new(key).unwrap();
+        pattern.includes(key)
     }
 
     #[test]

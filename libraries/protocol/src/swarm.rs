@@ -116,6 +116,9 @@ pub struct ArenaReply {
 /// Agent → world: replies, one per event received.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AgentToWorld {
+    /// The sender, which the key names too: a reply put under another agent's key is refused
+    /// (see [`crate::keys::Keys::sender`]).
+    pub agent: AgentId,
     /// Replies.
     pub replies: Vec<ArenaReply>,
 }
@@ -158,6 +161,8 @@ pub struct PeerItem {
 /// Agent → agent: everything the sender has for the receiver now.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PeerBatch {
+    /// The sender, which the key names too: a batch put under another agent's key is refused.
+    pub from: AgentId,
     /// Items.
     pub items: Vec<PeerItem>,
 }
@@ -194,6 +199,8 @@ pub enum Report {
     Done {
         /// Decision steps per second over the run (all arenas), wall clock.
         decision_steps_per_s: f64,
+        /// Messages the world refused: their key named a sender they cannot have come from.
+        refused: u64,
     },
 }
 
@@ -249,6 +256,7 @@ impl Message for AgentToWorld {
     const KIND: MessageKind = MessageKind::AgentToWorld;
     const MAX_BYTES: usize = 128 * 1024;
     fn validate(&self) -> Result<(), Invalid> {
+        check_agent("agent", self.agent)?;
         check_len("replies", self.replies.len(), MAX_ARENAS)?;
         for r in &self.replies {
             check_arena(r.arena)?;
@@ -266,6 +274,7 @@ impl Message for PeerBatch {
     const KIND: MessageKind = MessageKind::Peer;
     const MAX_BYTES: usize = 256 * 1024;
     fn validate(&self) -> Result<(), Invalid> {
+        check_agent("from", self.from)?;
         check_len("items", self.items.len(), MAX_BATCH)?;
         for item in &self.items {
             check_arena(item.arena)?;
@@ -307,6 +316,7 @@ impl Message for Report {
             }
             Report::Done {
                 decision_steps_per_s,
+                ..
             } => check_finite("rate", &[*decision_steps_per_s]),
         }
     }
@@ -348,6 +358,7 @@ mod tests {
         };
         assert_eq!(decode::<WorldToAgent>(&encode(&w).unwrap()).unwrap(), w);
         let p = PeerBatch {
+            from: 3,
             items: vec![PeerItem {
                 arena: 1,
                 episode: 0,

@@ -7,6 +7,8 @@
 //! <dir>/state.json   CheckpointState: the network's sizes and the training counters
 //! <dir>/mixer.ot          QMIX only: the mixer's weights (the agents never read it)
 //! <dir>/mixer-target.ot   QMIX only: the target mixer's
+//! <dir>/adam.ot           Adam's moments for the network (absent in checkpoints from before them)
+//! <dir>/mixer-adam.ot     QMIX only: Adam's moments for the mixer
 //! ```
 //!
 //! A checkpoint is written next to the old one (`<dir>.new`) and swapped in by renames, so a
@@ -29,6 +31,10 @@ pub const STATE: &str = "state.json";
 pub const MIXER: &str = "mixer.ot";
 /// The target mixer's file (QMIX).
 pub const MIXER_TARGET: &str = "mixer-target.ot";
+/// Adam's moments for the network.
+pub const ADAM: &str = "adam.ot";
+/// Adam's moments for the mixer (QMIX).
+pub const MIXER_ADAM: &str = "mixer-adam.ot";
 /// Version of this layout.
 pub const FORMAT: u32 = 1;
 
@@ -107,6 +113,11 @@ pub fn save(dir: &Path, trainer: &Trainer, state: &CheckpointState) -> Result<()
         std::fs::write(new.join(MIXER), mixer.to_bytes()?).map_err(|e| io(&new, &e))?;
         std::fs::write(new.join(MIXER_TARGET), target.to_bytes()?).map_err(|e| io(&new, &e))?;
     }
+    let (adam, mixer_adam) = trainer.optimizer_bytes()?;
+    std::fs::write(new.join(ADAM), adam).map_err(|e| io(&new, &e))?;
+    if let Some(bytes) = mixer_adam {
+        std::fs::write(new.join(MIXER_ADAM), bytes).map_err(|e| io(&new, &e))?;
+    }
     let state = CheckpointState {
         mixer: trainer.mixer().map(|(m, _)| m.config().clone()),
         ..state.clone()
@@ -156,16 +167,35 @@ pub fn load_target(dir: &Path, config: &QNetConfig) -> Result<QNet, QNetError> {
 fn load_net(dir: &Path, file: &str, config: &QNetConfig) -> Result<QNet, QNetError> {
     let dir = resolve(dir);
     let state = load_state(&dir)?;
-    if &state.qnet != config {
+    if let Some(why) = state.qnet.cannot_serve(config) {
         return Err(QNetError::Checkpoint(format!(
-            "{}: a network of {:?}, this experiment needs {config:?}",
-            dir.display(),
-            state.qnet
+            "{}: its network has {why} by this experiment",
+            dir.display()
         )));
     }
+    // The experiment's padding, the checkpoint's weights.
     let mut net = QNet::new(config.clone(), 0);
     net.load(&dir.join(file))?;
     Ok(net)
+}
+
+/// Restores Adam's moments of the checkpoint in `dir` into `trainer`: `Ok(false)` if the
+/// checkpoint has none (written before they were kept; the moments then start afresh).
+pub fn load_optimizer(dir: &Path, trainer: &mut Trainer) -> Result<bool, QNetError> {
+    let dir = resolve(dir);
+    let path = dir.join(ADAM);
+    if !path.exists() {
+        return Ok(false);
+    }
+    let net = std::fs::read(&path).map_err(|e| io(&path, &e))?;
+    let mixer_path = dir.join(MIXER_ADAM);
+    let mixer = if mixer_path.exists() {
+        Some(std::fs::read(&mixer_path).map_err(|e| io(&mixer_path, &e))?)
+    } else {
+        None
+    };
+    trainer.load_optimizer(&net, mixer.as_deref())?;
+    Ok(true)
 }
 
 /// The mixer and target mixer of the checkpoint in `dir`: `None` if it was not trained with QMIX.

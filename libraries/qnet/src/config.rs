@@ -4,7 +4,9 @@ use serde::{Deserialize, Serialize};
 use swarmbridge_task::ObservationLayout;
 
 /// The network's sizes. The observation sizes come from the task's [`ObservationLayout`]; two
-/// networks exchange weights only if their configurations are equal.
+/// networks exchange weights only if their configurations are equal. A checkpoint serves any
+/// configuration with the same weight shapes ([`QNetConfig::cannot_serve`]): `max_nodes` is
+/// padding, not a weight shape.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct QNetConfig {
     /// Node slots per graph, `N + 2`.
@@ -55,6 +57,32 @@ impl QNetConfig {
             heads: Self::DEFAULT_HEADS,
             lstm_hidden: Self::DEFAULT_LSTM_HIDDEN,
         }
+    }
+
+    /// Why a network with this configuration's weights cannot act on observations of `wanted`,
+    /// or `None` if it can. Every size but `max_nodes` shapes a weight; the node slots are
+    /// padding of each batch (every weight is shared across slots and the attention masks the
+    /// empty ones), so a policy trained at one N acts at any N whose nodes and edges have its
+    /// features. Node features do grow with N under one-hot agent ids.
+    pub fn cannot_serve(&self, wanted: &Self) -> Option<String> {
+        let differ: Vec<String> = self
+            .weight_shapes()
+            .into_iter()
+            .zip(wanted.weight_shapes())
+            .filter(|((_, have), (_, want))| have != want)
+            .map(|((name, have), (_, want))| format!("{name} {have} where {want} are needed"))
+            .collect();
+        (!differ.is_empty()).then(|| differ.join(", "))
+    }
+
+    fn weight_shapes(&self) -> [(&'static str, usize); 5] {
+        [
+            ("node_features", self.node_features),
+            ("edge_features", self.edge_features),
+            ("hidden", self.hidden),
+            ("heads", self.heads),
+            ("lstm_hidden", self.lstm_hidden),
+        ]
     }
 
     /// Checks that the sizes make a network.
@@ -110,7 +138,7 @@ impl RecurrentState {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use swarmbridge_task::{FilterFeature, ObservationConfig, TaskConfig};
+    use swarmbridge_task::{FilterFeature, IdEncoding, ObservationConfig, TaskConfig};
 
     #[test]
     fn defaults_follow_the_layout() {
@@ -134,6 +162,36 @@ mod tests {
         assert_eq!(config.validate(), Ok(()));
         let state = RecurrentState::zeros(&config);
         assert_eq!((state.h.len(), state.c.len()), (64, 64));
+    }
+
+    /// A network serves any N of the same features; one-hot ids tie it to its N.
+    #[test]
+    fn a_network_serves_every_n_of_its_features() {
+        let config = |agents, id| {
+            let task = TaskConfig {
+                agents,
+                observation: ObservationConfig {
+                    id,
+                    ..ObservationConfig::default()
+                },
+                ..TaskConfig::default()
+            };
+            QNetConfig::for_layout(&ObservationLayout::new(&task))
+        };
+        let trained = config(3, IdEncoding::default());
+        for n in [1, 5, 10, 20] {
+            assert_eq!(
+                trained.cannot_serve(&config(n, IdEncoding::default())),
+                None
+            );
+        }
+        let one_hot = config(3, IdEncoding::OneHot);
+        let why = one_hot.cannot_serve(&config(5, IdEncoding::OneHot));
+        assert!(
+            why.as_ref().is_some_and(|w| w.starts_with("node_features")),
+            "{why:?}"
+        );
+        assert_eq!(one_hot.cannot_serve(&one_hot), None);
     }
 
     #[test]

@@ -18,6 +18,7 @@
 //!
 //! [`LocalGraph`]: swarmbridge_task::LocalGraph
 
+mod adam;
 pub mod checkpoint;
 mod config;
 mod error;
@@ -30,6 +31,7 @@ mod net;
 mod trainer;
 mod weights;
 
+pub use adam::Adam;
 pub use config::{ConfigError, QNetConfig, RecurrentState};
 pub use error::QNetError;
 pub use graph::GraphBatch;

@@ -1,8 +1,9 @@
-//! The learner's optimisation loop: online net, target net, Adam, and for QMIX the mixer and its
-//! target.
+//! The learner's optimisation loop: online net, target net, Adam ([`Adam`], whose moments a
+//! checkpoint keeps), and for QMIX the mixer and its target.
 
-use tch::{Tensor, nn, nn::OptimizerConfig};
+use tch::{Tensor, nn};
 
+use crate::adam::Adam;
 use crate::config::QNetConfig;
 use crate::error::QNetError;
 use crate::loss::{DqnParams, SequenceBatch, double_dqn_loss, qmix_loss};
@@ -28,7 +29,7 @@ pub struct TrainStats {
 pub struct Trainer {
     online: QNet,
     target: QNet,
-    optimizer: nn::Optimizer,
+    optimizer: Adam,
     mixing: Option<Mixing>,
     steps: u64,
 }
@@ -37,7 +38,7 @@ pub struct Trainer {
 struct Mixing {
     online: Mixer,
     target: Mixer,
-    optimizer: nn::Optimizer,
+    optimizer: Adam,
 }
 
 impl std::fmt::Debug for Trainer {
@@ -91,7 +92,7 @@ impl Trainer {
                 online.config()
             )));
         }
-        let optimizer = nn::Adam::default().build(online.var_store(), lr)?;
+        let optimizer = Adam::new(online.var_store(), lr)?;
         Ok(Self {
             online,
             target,
@@ -111,7 +112,7 @@ impl Trainer {
                 mixer.config()
             )));
         }
-        let optimizer = nn::Adam::default().build(mixer.var_store(), lr)?;
+        let optimizer = Adam::new(mixer.var_store(), lr)?;
         self.mixing = Some(Mixing {
             online: mixer,
             target,
@@ -148,6 +149,41 @@ impl Trainer {
         }
     }
 
+    /// Adam's moments: the network's, and the mixer's if training with QMIX
+    /// ([`Adam::to_bytes`]).
+    pub fn optimizer_bytes(&self) -> Result<(Vec<u8>, Option<Vec<u8>>), QNetError> {
+        Ok((
+            self.optimizer.to_bytes()?,
+            self.mixing
+                .as_ref()
+                .map(|m| m.optimizer.to_bytes())
+                .transpose()?,
+        ))
+    }
+
+    /// Restores [`optimizer_bytes`](Self::optimizer_bytes) output (a checkpoint's), all or
+    /// nothing; a mixer's state is required exactly when training with one.
+    pub fn load_optimizer(&mut self, net: &[u8], mixer: Option<&[u8]>) -> Result<(), QNetError> {
+        match (&mut self.mixing, mixer) {
+            (Some(m), Some(bytes)) => {
+                let before = m.optimizer.to_bytes()?;
+                m.optimizer.load_bytes(bytes)?;
+                if let Err(e) = self.optimizer.load_bytes(net) {
+                    m.optimizer.load_bytes(&before)?;
+                    return Err(e);
+                }
+                Ok(())
+            }
+            (None, None) => self.optimizer.load_bytes(net),
+            (Some(_), None) => Err(QNetError::Checkpoint(
+                "the mixer's optimiser state is missing".into(),
+            )),
+            (None, Some(_)) => Err(QNetError::Checkpoint(
+                "an optimiser state for a mixer this training does not have".into(),
+            )),
+        }
+    }
+
     /// Loads weights (a checkpoint's) into both nets. Adam's moments are kept.
     pub fn load_bytes(&mut self, bytes: &[u8]) -> Result<(), QNetError> {
         self.online.load_bytes(bytes)?;
@@ -179,9 +215,9 @@ impl Trainer {
         let mut stores = vec![self.online.var_store()];
         stores.extend(self.mixing.as_ref().map(|m| m.online.var_store()));
         let grad_norm = tch::no_grad(|| clip_grad_norm(&stores, GRAD_CLIP_NORM))?;
-        self.optimizer.step();
+        self.optimizer.step()?;
         if let Some(m) = &mut self.mixing {
-            m.optimizer.step();
+            m.optimizer.step()?;
         }
         self.steps += 1;
         Ok(TrainStats {

@@ -41,18 +41,8 @@ impl SetGeometry {
     /// The sets of a design, with the given pairwise test. `setpoint_z` is the setpoints' fixed NED
     /// `z` (down positive: −altitude).
     pub fn new(design: &Design, test: PairTest, setpoint_z: f64) -> Self {
-        let eig = design.p_inv_xy().symmetric_eigen();
-        let (major, minor) = if eig.eigenvalues[0] >= eig.eigenvalues[1] {
-            (0, 1)
-        } else {
-            (1, 0)
-        };
-        let axes = Matrix2::from_columns(&[
-            eig.eigenvectors.column(major).into_owned(),
-            eig.eigenvectors.column(minor).into_owned(),
-        ]);
+        let projection = design.projection_ellipse();
         let c = design.c();
-        let semi = |k: usize| 2.0 * (c * eig.eigenvalues[k].max(0.0)).sqrt();
         Self {
             p: *design.p(),
             c,
@@ -60,8 +50,8 @@ impl SetGeometry {
             setpoint_z,
             p_xy: *design.p_xy(),
             step_norm: c.sqrt() - design.s().sqrt(),
-            axes,
-            diff_semi_axes: [semi(major), semi(minor)],
+            axes: projection.axes,
+            diff_semi_axes: projection.semi_axes.map(|e| 2.0 * e),
             clearance: 2.0 * design.body_radius(),
             test,
         }

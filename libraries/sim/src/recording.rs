@@ -24,7 +24,7 @@ use swarmbridge_task::reward::TeamReward;
 /// The `format` field of every recording's header.
 pub const FORMAT: &str = "swarmbridge-recording";
 /// The version of the format this crate writes and reads.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// How often the world writes a frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -126,6 +126,8 @@ pub struct Frame {
     pub target_points_m: Vec<[f64; 2]>,
     /// T1 and T2, normalized.
     pub targets: [[f64; 2]; 2],
+    /// The waypoints T1 and T2 are heading for (or waiting at), normalized.
+    pub waypoints: [[f64; 2]; 2],
     /// Radio edges `[a, b]`, `a < b`, over entities: agents `0..N`, then T1 = N, T2 = N + 1.
     pub edges: Vec<[usize; 2]>,
     /// Agents that Algorithm 1 blocked at least once in this decision step so far.
@@ -189,6 +191,7 @@ impl Frame {
             setpoints_m: arena.setpoints().iter().map(xy).collect(),
             target_points_m: arena.target_points().iter().map(xy).collect(),
             targets: arena.targets().positions().map(|p| xy(&p)),
+            waypoints: arena.targets().waypoints().map(|p| xy(&p)),
             edges,
             blocked: (0..arena.config().agents)
                 .filter(|i| blocked & (1 << i) != 0)
@@ -506,6 +509,52 @@ mod tests {
         assert!(matches!(
             frames[1],
             Err(RecordingError::Json { line: 3, .. })
+        ));
+    }
+
+    /// Targets head for the waypoints the frames name: a target gets no farther from its
+    /// waypoint from one frame to the next unless it picked a new one.
+    #[test]
+    // A waypoint kept is the same value, bit for bit; a new pick differs.
+    #[allow(clippy::float_cmp)]
+    fn targets_head_for_their_recorded_waypoints() {
+        let (_, bytes, _) = recorded(RecordEvery::Decision, 1, 100);
+        let frames: Vec<Frame> = RecordingReader::new(bytes.as_slice())
+            .unwrap()
+            .map(Result::unwrap)
+            .collect();
+        let distance = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+        let mut new_picks = 0;
+        for pair in frames.windows(2) {
+            for k in 0..2 {
+                let w = pair[1].waypoints[k];
+                assert!(w.iter().all(|c| (0.0..1.0).contains(c)), "{w:?}");
+                if pair[0].waypoints[k] == w {
+                    let (before, after) = (
+                        distance(pair[0].targets[k], w),
+                        distance(pair[1].targets[k], w),
+                    );
+                    assert!(after <= before + 1e-12, "{before} -> {after}");
+                } else {
+                    new_picks += 1;
+                }
+            }
+        }
+        assert!(
+            new_picks > 0,
+            "100 steps see a target arrive and pick again"
+        );
+    }
+
+    #[test]
+    fn a_version_1_recording_is_refused() {
+        let (_, bytes, _) = recorded(RecordEvery::Decision, 1, 1);
+        let text = String::from_utf8(bytes).unwrap();
+        let old = text.replacen("\"version\":2", "\"version\":1", 1);
+        assert_ne!(old, text);
+        assert!(matches!(
+            RecordingReader::new(old.as_bytes()),
+            Err(RecordingError::Format(_))
         ));
     }
 

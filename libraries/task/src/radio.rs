@@ -112,6 +112,35 @@ impl RadioGraph {
         self.component_mask(a) & (1 << b) != 0
     }
 
+    /// A path from `a` to `b` with the fewest hops (`[a, …, b]`; `[a]` when `a == b`; ties broken
+    /// the same way every time), or `None` when they are not connected.
+    pub fn shortest_path(&self, a: usize, b: usize) -> Option<Vec<usize>> {
+        let mut parent = [usize::MAX; MAX_ENTITIES];
+        let mut seen = 1u64 << a;
+        let mut frontier = seen;
+        while frontier != 0 && seen & (1 << b) == 0 {
+            let mut next = 0;
+            for i in bits(frontier) {
+                let new = self.adjacency[i] & !seen & !next;
+                for j in bits(new) {
+                    parent[j] = i;
+                }
+                next |= new;
+            }
+            seen |= next;
+            frontier = next;
+        }
+        if seen & (1 << b) == 0 {
+            return None;
+        }
+        let mut path = vec![b];
+        while let Some(&last) = path.last().filter(|&&i| i != a) {
+            path.push(parent[last]);
+        }
+        path.reverse();
+        Some(path)
+    }
+
     /// Whether a T1–T2 path exists, in a graph over `agents` agents and the two targets.
     pub fn bridged(&self, agents: usize) -> bool {
         self.connected(t1(agents), t2(agents))
@@ -194,6 +223,22 @@ mod tests {
         label
     }
 
+    /// Hops from `start` to every entity by breadth-first search (`usize::MAX`: unreachable).
+    fn bfs_hops(positions: &[Vector2<f64>], range: f64, start: usize) -> Vec<usize> {
+        let mut hops = vec![usize::MAX; positions.len()];
+        hops[start] = 0;
+        let mut queue = VecDeque::from([start]);
+        while let Some(i) = queue.pop_front() {
+            for j in 0..positions.len() {
+                if j != i && hops[j] == usize::MAX && in_range(positions[i], positions[j], range) {
+                    hops[j] = hops[i] + 1;
+                    queue.push_back(j);
+                }
+            }
+        }
+        hops
+    }
+
     fn positions(max: usize) -> impl Strategy<Value = Vec<Vector2<f64>>> {
         prop::collection::vec((0.0..1.0f64, 0.0..1.0f64), 2..=max)
             .prop_map(|v| v.into_iter().map(|(x, y)| Vector2::new(x, y)).collect())
@@ -225,6 +270,40 @@ mod tests {
             prop_assert_eq!(graph.components().count(), distinct.len());
             prop_assert_eq!(graph.bridged(n - 2), labels[n - 2] == labels[n - 1]);
         }
+
+        #[test]
+        fn shortest_paths_are_paths_of_the_fewest_hops(
+            positions in positions(MAX_ENTITIES),
+            range in 0.0..0.4f64,
+        ) {
+            let graph = RadioGraph::new(&positions, range);
+            let (a, b) = (positions.len() - 2, positions.len() - 1);
+            let hops = bfs_hops(&positions, range, a);
+            match graph.shortest_path(a, b) {
+                None => prop_assert_eq!(hops[b], usize::MAX),
+                Some(path) => {
+                    prop_assert_eq!((path[0], path[path.len() - 1]), (a, b));
+                    prop_assert_eq!(path.len() - 1, hops[b]);
+                    for hop in path.windows(2) {
+                        prop_assert!(graph.adjacent(hop[0], hop[1]), "{:?}", path);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_shortest_path_skips_a_detour() {
+        // 0 – 1 – 2 – 3 and a shortcut 0 – 4 – 3.
+        let mut graph = RadioGraph::empty(5);
+        for (a, b) in [(0, 1), (1, 2), (2, 3), (0, 4), (4, 3)] {
+            graph.add_edge(a, b);
+        }
+        assert_eq!(graph.shortest_path(0, 3), Some(vec![0, 4, 3]));
+        assert_eq!(graph.shortest_path(2, 2), Some(vec![2]));
+        let mut cut = RadioGraph::empty(5);
+        cut.add_edge(0, 1);
+        assert_eq!(cut.shortest_path(0, 3), None);
     }
 
     #[test]

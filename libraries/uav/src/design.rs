@@ -11,6 +11,16 @@ use crate::state::{Gain, Input, InputMatrix, NU, NX, State, StateMatrix, idx};
 /// Relative CARE residual a design must meet.
 pub const RICCATI_RESIDUAL_BOUND: f64 = 1e-8;
 
+/// The position projection of `E_c(x_sp)`, `{d : dᵀ (P⁻¹)_xy⁻¹ d ≤ c}` around the setpoint: an
+/// ellipse `x_sp + axes · (a cos θ, b sin θ)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProjectionEllipse {
+    /// Principal directions (unit columns), the longest axis first.
+    pub axes: Matrix2<f64>,
+    /// Semi-axes along them, m, longest first.
+    pub semi_axes: [f64; 2],
+}
+
 /// A validated model with its controller and invariant sets, ready to simulate and to filter.
 ///
 /// `E_c(x_sp) = {x : ‖x − x_sp‖²_P ≤ c}` is positively invariant for the linearised closed loop
@@ -213,6 +223,24 @@ impl Design {
         ]
     }
 
+    /// The position projection of `E_c` as an ellipse: its principal directions and semi-axes.
+    pub fn projection_ellipse(&self) -> ProjectionEllipse {
+        let eig = self.p_inv_xy.symmetric_eigen();
+        let (major, minor) = if eig.eigenvalues[0] >= eig.eigenvalues[1] {
+            (0, 1)
+        } else {
+            (1, 0)
+        };
+        let semi = |k: usize| (self.c() * eig.eigenvalues[k].max(0.0)).sqrt();
+        ProjectionEllipse {
+            axes: Matrix2::from_columns(&[
+                eig.eigenvectors.column(major).into_owned(),
+                eig.eigenvectors.column(minor).into_owned(),
+            ]),
+            semi_axes: [semi(major), semi(minor)],
+        }
+    }
+
     /// The longest semi-axis of `E_c`'s position projection, m.
     pub fn projection_max_semi_axis(&self) -> f64 {
         (self.c() * self.p_inv_xy.symmetric_eigenvalues().max()).sqrt()
@@ -410,6 +438,30 @@ mod tests {
         let diameter = d.inflated_diameter();
         assert!((1.2..1.4).contains(&diameter), "{diameter}");
         assert!(d.check_assumption1(4.0).unwrap() > 1.0);
+    }
+
+    /// The ellipse's boundary is the level set `dᵀ (P⁻¹)_xy⁻¹ d = c`, for a round projection and an
+    /// elongated one (unequal weights on x and y), and its axes are orthonormal.
+    #[test]
+    fn the_projection_ellipse_is_the_projections_boundary() {
+        let mut elongated = ModelConfig::default();
+        elongated.controller.lqr_q_diag[idx::X] = 1000.0;
+        elongated.controller.lqr_q_diag[idx::Y] = 0.001;
+        for (config, min_ratio) in [(ModelConfig::default(), 1.0), (elongated, 1.2)] {
+            let d = Design::new(config).unwrap();
+            let e = d.projection_ellipse();
+            let [a, b] = e.semi_axes;
+            assert!(a >= min_ratio * b && b > 0.0, "{a} {b}");
+            assert!((a - d.projection_max_semi_axis()).abs() < 1e-12);
+            assert!((e.axes.transpose() * e.axes - Matrix2::identity()).norm() < 1e-12);
+            let shape = d.p_inv_xy().try_inverse().unwrap();
+            for k in 0..16 {
+                let t = f64::from(k) * std::f64::consts::TAU / 16.0;
+                let p = e.axes * Vector2::new(a * t.cos(), b * t.sin());
+                let level = p.dot(&(shape * p)) / d.c();
+                assert!((level - 1.0).abs() < 1e-9, "θ = {t}: level {level}");
+            }
+        }
     }
 
     #[test]

@@ -15,6 +15,6 @@ pub mod linalg;
 pub mod state;
 
 pub use config::{ControllerConfig, ModelConfig};
-pub use design::{Design, RICCATI_RESIDUAL_BOUND};
+pub use design::{Design, ProjectionEllipse, RICCATI_RESIDUAL_BOUND};
 pub use dynamics::Airframe;
 pub use error::DesignError;

@@ -108,8 +108,9 @@ pub struct ArenaAgent {
     triggered: bool,
     triggered_last: bool,
     statuses: BTreeMap<AgentId, Status>,
-    /// Peers liveliness says are gone: no grant can come from them, so an attempt that needs one
-    /// is not even started (it could only time out).
+    /// Peers liveliness says are gone, until heard from again: no grant can come from them, so
+    /// an attempt goes on without those it may bypass (`swarmbridge_lock::may_bypass`) and is
+    /// not even started while it needs another's (it could only time out).
     lost: u64,
     decide: Option<PendingDecide>,
     /// The observation is built and the decision waits for its action.
@@ -238,6 +239,8 @@ impl ArenaAgent {
             // Another episode's lock traffic speaks of setpoints of an arena since reset.
             PeerBody::Lock(_) if item.episode != self.episode => {}
             PeerBody::Lock(message) => {
+                // Heard from, so not lost, whatever liveliness said.
+                self.neighbour_present(from);
                 let outputs = self.lock.handle(now_us, from, message);
                 self.carry_out(shared, now_us, outputs, out);
             }

@@ -2,7 +2,7 @@
 
 use super::*;
 use swarmbridge_lock::LockConfig;
-use swarmbridge_protocol::lock::LockMessage;
+use swarmbridge_protocol::lock::{AttemptId, LockMessage, Priority};
 use swarmbridge_safety::PairTest;
 use swarmbridge_task::policy::{Policy, SlotHeuristic};
 use swarmbridge_uav::{Design, ModelConfig};
@@ -112,21 +112,27 @@ fn a_decision_waits_for_the_neighbours_status_but_not_forever() {
     );
 }
 
-fn track_with_one_neighbour(neighbour_at: Setpoint, item_episode: u32) -> Outbox {
-    let sh = shared(0);
+/// Agent `me` at the origin with one neighbour, its decision made, its target point 1 m east.
+fn ready_to_track(me: AgentId, neighbour: AgentId) -> (Shared, ArenaAgent) {
+    let sh = shared(me);
     let mut a = ArenaAgent::new(&sh, 0);
     let mut out = Outbox::default();
-    // A target point 1 m east, set through a decision with the neighbour's status in hand.
+    // The target point is set through a decision, made once the status wait is over.
     a.on_event(
         &sh,
         0,
-        &event(EventKind::Decide, 1, [0.0, 0.0], vec![1]),
+        &event(EventKind::Decide, 1, [0.0, 0.0], vec![neighbour]),
         &mut out,
     );
     a.tick(&sh, 2000, &mut out);
     act_slot(&mut a, &sh, &mut out);
     a.target_point = Vector2::new(1.0, 0.0);
-    out = Outbox::default();
+    (sh, a)
+}
+
+fn track_with_one_neighbour(neighbour_at: Setpoint, item_episode: u32) -> Outbox {
+    let (sh, mut a) = ready_to_track(0, 1);
+    let mut out = Outbox::default();
     a.on_event(
         &sh,
         10,
@@ -220,5 +226,113 @@ fn lock_messages_of_another_episode_are_dropped() {
     assert!(
         out.world.is_empty(),
         "the stale grant did not complete the attempt"
+    );
+}
+
+fn lock_item(body: LockMessage) -> PeerItem {
+    PeerItem {
+        arena: 0,
+        episode: 0,
+        body: PeerBody::Lock(body),
+    }
+}
+
+/// Agent `me` grants neighbour `other`'s request to move from `at` to `proposed`; then `other`
+/// falls silent (no outcome), liveliness reports it gone, the freeze lapses, and `me` tracks a
+/// step: the agent, and what it sent for the step.
+fn track_past_a_lost_requester(
+    me: AgentId,
+    other: AgentId,
+    at: Setpoint,
+    proposed: Setpoint,
+) -> (ArenaAgent, Outbox) {
+    let (sh, mut a) = ready_to_track(me, other);
+    let mut out = Outbox::default();
+    let request = lock_item(LockMessage::Request {
+        attempt: AttemptId {
+            agent: other,
+            seq: 0,
+        },
+        priority: Priority {
+            stamp: 1,
+            agent: other,
+        },
+        current: at,
+        proposed,
+    });
+    a.on_peer(&sh, 2100, other, &request, &mut out);
+    let granted = &out.peers[&other][0].body;
+    assert!(
+        matches!(granted, PeerBody::Lock(LockMessage::Grant { .. })),
+        "{granted:?}"
+    );
+    a.neighbour_lost(&sh, 2200, other, &mut out);
+    // Past the freeze lease (2000 µs).
+    let mut out = Outbox::default();
+    let track = event(EventKind::Track, 2, [0.0, 0.0], vec![other]);
+    a.on_event(&sh, 5000, &track, &mut out);
+    (a, out)
+}
+
+#[test]
+fn a_lost_neighbour_of_higher_id_is_passed_at_its_claim() {
+    let (_, mut out) = track_past_a_lost_requester(0, 1, [6.0, 0.0], [5.0, 0.0]);
+    assert!(out.peers.is_empty(), "the lost neighbour is not requested");
+    let reply = out.world.pop().unwrap();
+    assert!(!reply.blocked);
+    assert!(reply.setpoint[0] > 0.1, "the step was committed");
+
+    // Its claim is an obstacle: the setpoint it proposed, whose outcome never came, blocks.
+    let (a, mut out) = track_past_a_lost_requester(0, 1, [6.0, 0.0], [1.1, 0.0]);
+    assert!(out.peers.is_empty());
+    let reply = out.world.pop().unwrap();
+    assert_eq!(
+        (reply.wake, reply.blocked, reply.setpoint),
+        (Wake::NeighbourChange, true, [0.0, 0.0])
+    );
+    assert_eq!(a.blocked_by, 1 << 1, "and is recorded as the blocker");
+}
+
+#[test]
+fn a_lost_neighbour_of_lower_id_or_never_heard_from_still_stalls() {
+    let stalled = |mut out: Outbox| {
+        assert!(out.peers.is_empty(), "nothing requested");
+        let reply = out.world.pop().unwrap();
+        assert_eq!(
+            (reply.wake, reply.blocked, reply.setpoint),
+            (Wake::NeighbourChange, false, [0.0, 0.0])
+        );
+    };
+    // Agent 0 may move without agent 1, so agent 1 must not move without agent 0.
+    let (_, out) = track_past_a_lost_requester(1, 0, [6.0, 0.0], [5.0, 0.0]);
+    stalled(out);
+
+    let (sh, mut a) = ready_to_track(0, 1);
+    let mut out = Outbox::default();
+    a.neighbour_lost(&sh, 2200, 1, &mut out);
+    let track = event(EventKind::Track, 2, [0.0, 0.0], vec![1]);
+    let mut out = Outbox::default();
+    a.on_event(&sh, 2300, &track, &mut out);
+    stalled(out);
+}
+
+#[test]
+fn a_lost_neighbour_heard_from_again_is_requested_again() {
+    let (sh, mut a) = ready_to_track(1, 0);
+    let mut out = Outbox::default();
+    a.neighbour_lost(&sh, 2100, 0, &mut out);
+    let outcome = lock_item(LockMessage::Outcome {
+        attempt: AttemptId { agent: 0, seq: 0 },
+        committed: false,
+        setpoint: [6.0, 0.0],
+    });
+    a.on_peer(&sh, 2200, 0, &outcome, &mut out);
+    let track = event(EventKind::Track, 2, [0.0, 0.0], vec![0]);
+    let mut out = Outbox::default();
+    a.on_event(&sh, 2300, &track, &mut out);
+    let request = &out.peers[&0][0].body;
+    assert!(
+        matches!(request, PeerBody::Lock(LockMessage::Request { .. })),
+        "{request:?}"
     );
 }

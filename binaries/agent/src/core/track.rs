@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 
 use nalgebra::Vector2;
-use swarmbridge_lock::{AbortReason, Output};
+use swarmbridge_lock::{AbortReason, Output, may_bypass};
 use swarmbridge_protocol::lock::{AgentId, Setpoint};
 use swarmbridge_protocol::swarm::{PeerBody, Wake};
 use swarmbridge_safety::{Claim, Decision, decide, tracking};
@@ -14,6 +14,8 @@ use super::{ArenaAgent, Outbox, Shared, arr, vec2};
 pub(super) struct PendingTrack {
     pub(super) seq: u32,
     pub(super) proposed: Vector2<f64>,
+    /// Lost neighbours the attempt goes on without: checked at their claims, as fixed obstacles.
+    pub(super) bypassed: Vec<AgentId>,
 }
 
 impl ArenaAgent {
@@ -32,18 +34,24 @@ impl ArenaAgent {
                 .push(self.reply(seq, Wake::InnerSet, action, false));
             return;
         }
-        if self.neighbours.iter().any(|&n| self.lost & (1 << n) != 0) {
-            // Fail-safe: no commit without every grant. Wait for the neighbourhood to change.
+        let lost = |n: AgentId| self.lost & (1 << n) != 0;
+        let hood = self
+            .lock
+            .neighbourhood(self.neighbours.iter().copied(), lost, may_bypass);
+        let Ok(hood) = hood else {
+            // Fail-safe: no commit without the grant of a lost neighbour this agent may not
+            // bypass. Wait for the neighbourhood to change.
             out.world
                 .push(self.reply(seq, Wake::NeighbourChange, action, false));
             return;
-        }
-        match self
-            .lock
-            .begin(now_us, arr(proposed), self.neighbours.iter().copied())
-        {
+        };
+        match self.lock.begin(now_us, arr(proposed), hood.requested) {
             Ok(outputs) => {
-                self.track = Some(PendingTrack { seq, proposed });
+                self.track = Some(PendingTrack {
+                    seq,
+                    proposed,
+                    bypassed: hood.bypassed,
+                });
                 self.carry_out(shared, now_us, outputs, out);
             }
             // Frozen by a grant, or yielding to an older attempt: try again at the next step.
@@ -87,8 +95,8 @@ impl ArenaAgent {
         }
     }
 
-    /// Algorithm 1 on the frozen grants, with every pending setpoint this agent knows of; records
-    /// every neighbour that blocked.
+    /// Algorithm 1 on the frozen grants, with every pending setpoint this agent knows of, and on
+    /// the claims of the lost neighbours it bypasses; records every neighbour that blocked.
     fn check(&mut self, shared: &Shared, grants: &[(AgentId, Setpoint)]) -> bool {
         let Some(track) = &self.track else {
             return false;
@@ -98,7 +106,7 @@ impl ArenaAgent {
             .claims()
             .filter_map(|(id, c)| c.pending.map(|p| (id, vec2(p))))
             .collect();
-        let claims: Vec<(AgentId, Claim)> = grants
+        let mut claims: Vec<(AgentId, Claim)> = grants
             .iter()
             .map(|&(id, sp)| {
                 (
@@ -110,6 +118,17 @@ impl ArenaAgent {
                 )
             })
             .collect();
+        for &id in &track.bypassed {
+            // The lock never forgets a claim, and it had this one when the attempt began.
+            let Some(c) = self.lock.claim(id) else {
+                return false;
+            };
+            let claim = Claim {
+                setpoint: vec2(c.setpoint),
+                pending: c.pending.map(vec2),
+            };
+            claims.push((id, claim));
+        }
         match decide(
             &shared.sets,
             track.proposed,

@@ -1,6 +1,6 @@
 //! `swarmbridge audit RECORDING`: a recording (`swarmbridge run --record`, docs/recording.md)
 //! audited again, episode by episode, with its own model and task and the same audit the world
-//! runs; optionally each episode's tracks drawn as SVG.
+//! runs; optionally each episode drawn as SVG.
 //!
 //! With frames after every integration step (`--record-every integration`) the audit is the
 //! world's own, to the bit; with frames at decision steps only it samples their ends.
@@ -12,9 +12,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use serde::Serialize;
-use swarmbridge_dashboard::report::{Series, line_chart};
 use swarmbridge_sim::recording::{EpisodeAudit, Frame, RecordEvery, RecordingReader, reaudit};
-use swarmbridge_uav::state::idx;
+use swarmbridge_viz::{StripBuilder, View, Wanted, svg};
 
 /// Arguments of `swarmbridge audit`.
 #[derive(Debug, clap::Args)]
@@ -24,8 +23,8 @@ pub struct Args {
     /// Write the audit of every episode as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
-    /// Draw each episode's UAV and target tracks (normalized arena units) as
-    /// `arena<A>-episode<E>.svg` in this directory.
+    /// Draw each episode as `arena<A>-episode<E>.svg` in this directory: its last decision step
+    /// to scale, with every UAV's and target's track since the episode began.
     #[arg(long, value_name = "DIR")]
     plot: Option<PathBuf>,
 }
@@ -40,7 +39,8 @@ struct AuditReport<'a> {
     episodes: &'a [EpisodeAudit],
 }
 
-fn open(path: &Path) -> Result<RecordingReader<BufReader<File>>> {
+/// Opens a JSON-lines recording and reads its header.
+pub(crate) fn open(path: &Path) -> Result<RecordingReader<BufReader<File>>> {
     let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
     RecordingReader::new(BufReader::new(file))
         .with_context(|| format!("reading {}", path.display()))
@@ -103,43 +103,37 @@ pub fn run(args: &Args) -> Result<()> {
             .with_context(|| format!("writing {}", path.display()))?;
     }
     if let Some(dir) = &args.plot {
-        plot(&args.recording, dir, header.experiment.task.arena_scale_m)?;
+        plot(&args.recording, dir)?;
     }
     Ok(())
 }
 
-/// One SVG per episode: every UAV's track and both targets', from the recording's frames.
-fn plot(recording: &Path, dir: &Path, arena_scale_m: f64) -> Result<()> {
+/// One SVG per episode: its last decision step drawn to scale, with every track since the
+/// episode began (the drawing of `swarmbridge frames`).
+fn plot(recording: &Path, dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let mut tracks: BTreeMap<(u16, u32), Vec<Series>> = BTreeMap::new();
-    for frame in open(recording)? {
+    let reader = open(recording)?;
+    let view = View::new(&reader.header).context("designing the recording's UAV model")?;
+    let mut strips: BTreeMap<(u16, u32), StripBuilder> = BTreeMap::new();
+    for frame in reader {
         let frame: Frame = frame.with_context(|| format!("reading {}", recording.display()))?;
-        let series = tracks
+        strips
             .entry((frame.arena, frame.episode))
-            .or_insert_with(|| {
-                let uavs = (0..frame.states.len()).map(|i| format!("UAV {i}"));
-                uavs.chain(["T1".to_owned(), "T2".to_owned()])
-                    .map(|label| Series {
-                        label,
-                        points: Vec::new(),
-                    })
-                    .collect()
-            });
-        let positions = frame
-            .states
-            .iter()
-            .map(|x| (x[idx::X] / arena_scale_m, x[idx::Y] / arena_scale_m))
-            .chain(frame.targets.iter().map(|t| (t[0], t[1])));
-        for (s, p) in series.iter_mut().zip(positions) {
-            s.points.push(p);
-        }
+            .or_insert_with(|| StripBuilder::new(Wanted::Last))
+            .push(&view, &frame);
     }
-    for ((arena, episode), series) in &tracks {
+    let episodes = strips.len();
+    for ((arena, episode), strip) in strips {
+        let panels = strip
+            .finish(&view)
+            .with_context(|| format!("arena {arena} episode {episode}"))?;
         let path = dir.join(format!("arena{arena}-episode{episode}.svg"));
-        let title = format!("arena {arena}, episode {episode}: tracks");
-        std::fs::write(&path, line_chart(&title, "x", "y", series))
-            .with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(
+            &path,
+            svg::strip(&view, &svg::title(&view, &panels), &panels),
+        )
+        .with_context(|| format!("writing {}", path.display()))?;
     }
-    eprintln!("{} episode plots in {}", tracks.len(), dir.display());
+    eprintln!("{episodes} episode plots in {}", dir.display());
     Ok(())
 }

@@ -9,23 +9,29 @@
 //!   N agents spawned as for `swarmbridge run`), N = 3 and N = 10, random policy, filter on;
 //! - `sim_only_steps_per_s`: the same arenas simulated in this process without messaging
 //!   (`swarmbridge_sim::reference`), same policy, same seeds.
+//!
+//! The update and the lockstep are measured as a swarm runs by default, with mutual TLS and
+//! access control on every link, and again over plain TCP (`insecure`): the price of the
+//! security, in one run.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
-use swarmbridge_bus::{Bus, BusConfig, free_loopback_port};
+use swarmbridge_bus::{Bus, BusConfig, free_loopback_port, free_loopback_udp_port};
 use swarmbridge_experiment::Experiment;
 use swarmbridge_lock::{LockAgent, LockConfig, Output};
+use swarmbridge_protocol::keys::Role;
 use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::swarm::{PeerBatch, PeerBody, PeerItem};
 use swarmbridge_sim::ReferenceRunner;
 use swarmbridge_task::policy::RandomPolicy;
+use swarmbridge_trust::{Credentials, Deployment, Identity, config_file};
 use zenoh::query::ConsolidationMode;
 
 use crate::runs::run_swarm;
-use crate::swarm::SwarmSpec;
+use crate::swarm::{Security, SwarmSpec};
 
 /// Arguments of `swarmbridge bench`.
 #[derive(Debug, clap::Args)]
@@ -63,15 +69,26 @@ pub struct BySize {
     pub n10: f64,
 }
 
+/// The figures that depend on how links are secured, over plain TCP.
+#[derive(Debug, Serialize)]
+pub struct Insecure {
+    /// See [`BenchReport::update_latency_us`].
+    pub update_latency_us: Percentiles,
+    /// See [`BenchReport::decision_steps_per_s`].
+    pub decision_steps_per_s: BySize,
+}
+
 /// Everything `bench` measures.
 #[derive(Debug, Serialize)]
 pub struct BenchReport {
-    /// Raw Zenoh query round trip.
+    /// Raw Zenoh query round trip, plain TCP.
     pub raw_query_rtt_us: Percentiles,
-    /// Setpoint update through the lock protocol, 4 neighbours.
+    /// Setpoint update through the lock protocol, 4 neighbours, mutual TLS and access control.
     pub update_latency_us: Percentiles,
-    /// Through the processes.
+    /// Through the processes, mutual TLS and access control.
     pub decision_steps_per_s: BySize,
+    /// The update and the lockstep over plain TCP.
+    pub insecure: Insecure,
     /// In one process, without messaging.
     pub sim_only_steps_per_s: BySize,
     /// Arenas and episodes of the throughput runs.
@@ -92,11 +109,11 @@ fn percentiles(mut samples: Vec<f64>) -> Percentiles {
 async fn session_pair_config() -> Result<(BusConfig, BusConfig)> {
     let port = free_loopback_port()?;
     let seed = BusConfig {
-        listen: vec![format!("tcp/127.0.0.1:{port}")],
+        listen: Some(vec![format!("tcp/127.0.0.1:{port}")]),
         ..BusConfig::default()
     };
     let join = BusConfig {
-        connect: vec![format!("tcp/127.0.0.1:{port}")],
+        connect: Some(vec![format!("tcp/127.0.0.1:{port}")]),
         ..BusConfig::default()
     };
     Ok((seed, join))
@@ -182,6 +199,7 @@ async fn send_outputs(
         match output {
             Output::Send { to, message } => {
                 let batch = PeerBatch {
+                    from,
                     items: vec![PeerItem {
                         arena: 0,
                         episode: 0,
@@ -196,19 +214,45 @@ async fn send_outputs(
     Ok(rest)
 }
 
-/// Setpoint updates through the lock with 4 neighbours.
-async fn update_latency(samples: usize) -> Result<Percentiles> {
+/// Agents of the lock benchmark: the requester and its 4 neighbours.
+const LOCK_AGENTS: u16 = 5;
+
+/// The sessions of the lock benchmark, the requester's (agent 0, the seed) first: plain TCP, or
+/// as a swarm has them (credentials of its own in `dir`, mutual TLS, access control).
+async fn lock_sessions(security: &Security, dir: &std::path::Path) -> Result<Vec<BusConfig>> {
+    if *security == Security::Insecure {
+        let (seed, join) = session_pair_config().await?;
+        let mut configs = vec![seed];
+        configs.extend((1..LOCK_AGENTS).map(|_| join.clone()));
+        return Ok(configs);
+    }
+    let agents = usize::from(LOCK_AGENTS);
+    let dir = dir.join("lock-credentials");
+    let credentials = Credentials::generate(&dir, &Identity::all(agents), &[])?;
+    let deployment = Deployment::loopback(
+        Identity::Role(Role::Agent(0)),
+        free_loopback_udp_port()?,
+        1000,
+    );
+    let configs = dir.join("zenoh");
+    deployment.write_all(&credentials, agents, &configs)?;
+    Ok((0..LOCK_AGENTS)
+        .map(|i| BusConfig::from_file(config_file(&configs, Identity::Role(Role::Agent(i)))))
+        .collect())
+}
+
+/// Setpoint updates through the lock with 4 neighbours, over `sessions` ([`lock_sessions`]).
+async fn update_latency(samples: usize, sessions: &[BusConfig]) -> Result<Percentiles> {
     let keys = swarmbridge_protocol::keys::Keys::new(&format!("bench{}", std::process::id()))?;
     let config = LockConfig {
         grant_validity_us: 200_000,
         freeze_lease_us: 300_000,
     }
     .validate()?;
-    let (seed, join) = session_pair_config().await?;
-    let requester_bus = Bus::open(&seed).await?;
+    let requester_bus = Bus::open(&sessions[0]).await?;
     let mut tasks = Vec::new();
-    for id in 1..=4u16 {
-        let bus = Bus::open(&join).await?;
+    for (id, session) in (1..LOCK_AGENTS).zip(&sessions[1..]) {
+        let bus = Bus::open(session).await?;
         tasks.push(tokio::spawn(neighbour(bus, keys.clone(), id, config)));
     }
     let mut inbox = requester_bus
@@ -231,7 +275,7 @@ async fn update_latency(samples: usize) -> Result<Percentiles> {
         let t0 = Instant::now();
         let mut elapsed = None;
         let outputs = lock
-            .begin(now(), proposed, 1..=4u16)
+            .begin(now(), proposed, 1..LOCK_AGENTS)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         let mut pending = send_outputs(&requester_bus, &keys, 0, outputs).await?;
         let committed = loop {
@@ -316,15 +360,20 @@ fn sim_only(experiment: &Experiment) -> Result<f64> {
     Ok(steps as f64 / t0.elapsed().as_secs_f64())
 }
 
-async fn through_processes(experiment: &Experiment, dir: &std::path::Path) -> Result<f64> {
+async fn through_processes(
+    experiment: &Experiment,
+    dir: &std::path::Path,
+    security: &Security,
+) -> Result<f64> {
     let file = dir.join(format!("{}.toml", experiment.name));
     std::fs::write(&file, toml::to_string(experiment)?)
         .with_context(|| format!("writing {}", file.display()))?;
-    let spec = SwarmSpec::new(
+    let mut spec = SwarmSpec::new(
         Some(file),
         experiment.task.agents,
-        dir.join(&experiment.name),
+        dir.join(format!("{}-{security:?}", experiment.name)),
     )?;
+    spec.security = security.clone();
     let summary = run_swarm(&spec, experiment.run.episodes, true).await?;
     if summary.safety_violations != 0 {
         bail!(
@@ -333,6 +382,13 @@ async fn through_processes(experiment: &Experiment, dir: &std::path::Path) -> Re
         );
     }
     Ok(summary.decision_steps_per_s)
+}
+
+fn link_name(security: &Security) -> &'static str {
+    match security {
+        Security::Insecure => "plain TCP",
+        Security::Fresh | Security::Credentials(_) => "mutual TLS (QUIC) and access control",
+    }
 }
 
 /// Runs the command.
@@ -344,29 +400,45 @@ pub async fn run(args: &Args) -> Result<()> {
     std::fs::create_dir_all(&dir)?;
     eprintln!("raw Zenoh query round trip ({} samples)…", args.samples);
     let raw_query_rtt_us = raw_query_rtt(args.samples).await?;
-    eprintln!(
-        "setpoint update through the lock, 4 neighbours ({} samples)…",
-        args.samples
-    );
-    let update_latency_us = update_latency(args.samples).await?;
-    let mut through = [0.0; 2];
+    // Secured (as a swarm runs by default) first, then plain TCP.
+    let securities = [Security::Fresh, Security::Insecure];
+    let mut update = Vec::new();
+    for security in &securities {
+        eprintln!(
+            "setpoint update through the lock, 4 neighbours, {} ({} samples)…",
+            link_name(security),
+            args.samples
+        );
+        let sessions = lock_sessions(security, &dir).await?;
+        update.push(update_latency(args.samples, &sessions).await?);
+    }
+    let mut through = [[0.0; 2]; 2];
     let mut local = [0.0; 2];
     for (k, n) in [3usize, 10].into_iter().enumerate() {
         let e = experiment(n, args.arenas, args.episodes);
-        eprintln!(
-            "N = {n}: {} episodes over {} arenas through the processes…",
-            args.episodes, args.arenas
-        );
-        through[k] = through_processes(&e, &dir).await?;
+        for (s, security) in securities.iter().enumerate() {
+            eprintln!(
+                "N = {n}: {} episodes over {} arenas through the processes, {}…",
+                args.episodes,
+                args.arenas,
+                link_name(security)
+            );
+            through[s][k] = through_processes(&e, &dir, security).await?;
+        }
         eprintln!("N = {n}: the same in one process…");
         local[k] = sim_only(&e)?;
     }
+    let by_size = |t: [f64; 2]| BySize {
+        n3: t[0],
+        n10: t[1],
+    };
     let report = BenchReport {
         raw_query_rtt_us,
-        update_latency_us,
-        decision_steps_per_s: BySize {
-            n3: through[0],
-            n10: through[1],
+        update_latency_us: update[0],
+        decision_steps_per_s: by_size(through[0]),
+        insecure: Insecure {
+            update_latency_us: update[1],
+            decision_steps_per_s: by_size(through[1]),
         },
         sim_only_steps_per_s: BySize {
             n3: local[0],
@@ -375,20 +447,36 @@ pub async fn run(args: &Args) -> Result<()> {
         arenas: args.arenas,
         episodes: args.episodes,
     };
+    let raw = report.raw_query_rtt_us;
     println!(
-        "raw query RTT p50 {:.1} µs p99 {:.1} µs | update p50 {:.1} µs ({:.2}× raw) p99 {:.1} µs",
-        report.raw_query_rtt_us.p50,
-        report.raw_query_rtt_us.p99,
-        report.update_latency_us.p50,
-        report.update_latency_us.p50 / report.raw_query_rtt_us.p50,
-        report.update_latency_us.p99
+        "raw query RTT (TCP) p50 {:.1} µs p99 {:.1} µs",
+        raw.p50, raw.p99
     );
+    for (name, update, through) in [
+        (
+            "mTLS",
+            report.update_latency_us,
+            report.decision_steps_per_s,
+        ),
+        (
+            "TCP",
+            report.insecure.update_latency_us,
+            report.insecure.decision_steps_per_s,
+        ),
+    ] {
+        println!(
+            "{name:>4}: update p50 {:.1} µs ({:.2}× raw) p99 {:.1} µs | decision steps/s through \
+             processes N=3 {:.0}, N=10 {:.0}",
+            update.p50,
+            update.p50 / raw.p50,
+            update.p99,
+            through.n3,
+            through.n10
+        );
+    }
     println!(
-        "decision steps/s through processes: N=3 {:.0}, N=10 {:.0} | in one process: N=3 {:.0}, N=10 {:.0}",
-        report.decision_steps_per_s.n3,
-        report.decision_steps_per_s.n10,
-        report.sim_only_steps_per_s.n3,
-        report.sim_only_steps_per_s.n10
+        "decision steps/s in one process: N=3 {:.0}, N=10 {:.0}",
+        report.sim_only_steps_per_s.n3, report.sim_only_steps_per_s.n10
     );
     if let Some(path) = &args.json {
         std::fs::write(path, serde_json::to_string_pretty(&report)?)

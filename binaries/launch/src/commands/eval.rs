@@ -37,6 +37,7 @@ pub async fn run(args: &Args) -> Result<()> {
         log_dir,
         args.output.lease_ms,
         args.output.world_args()?,
+        args.output.security.security(),
     )
     .await?;
     print_row(&summary);

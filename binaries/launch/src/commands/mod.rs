@@ -2,7 +2,11 @@
 
 pub mod audit;
 pub mod bench;
+pub mod certs;
+pub mod compare;
 pub mod eval;
+pub mod frames;
+pub mod grid;
 pub mod model;
 pub mod report;
 pub mod run;

@@ -5,10 +5,10 @@
 //! curves, its `experiment.toml` the name) or a JSON file written by `swarmbridge run --json` or
 //! `swarmbridge eval --json` (a row only: the slot heuristic and random references).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use swarmbridge_dashboard::report::{Series, TableRow, line_chart, markdown_table, smooth};
+use swarmbridge_dashboard::report::{Series, line_chart, markdown_table, smooth};
 use swarmbridge_dashboard::{read_metrics, tags};
 use swarmbridge_experiment::RunDir;
 
@@ -28,25 +28,6 @@ pub struct Args {
     smooth: usize,
 }
 
-fn read_summary(path: &Path) -> Result<RunSummary> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{} is not a run summary", path.display()))
-}
-
-fn row(name: String, s: &RunSummary) -> TableRow {
-    TableRow {
-        name,
-        episodes: s.episodes,
-        coverage_mean: s.coverage_mean,
-        coverage_std: s.coverage_std,
-        interventions_mean: s.interventions_mean,
-        interventions_std: s.interventions_std,
-        safety_violations: s.safety_violations,
-        mean_return: s.mean_return,
-    }
-}
-
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let mut rows = Vec::new();
@@ -54,7 +35,7 @@ pub fn run(args: &Args) -> Result<()> {
     let mut interventions = Vec::new();
     for run in &args.runs {
         if run.is_file() {
-            let s = read_summary(run)?;
+            let s = RunSummary::read_json(run)?;
             let name = if s.experiment.is_empty() {
                 run.file_stem()
                     .map(|n| n.to_string_lossy().into_owned())
@@ -62,7 +43,7 @@ pub fn run(args: &Args) -> Result<()> {
             } else {
                 s.experiment.clone()
             };
-            rows.push(row(name, &s));
+            rows.push(s.table_row(name));
             continue;
         }
         if !run.is_dir() {
@@ -78,7 +59,7 @@ pub fn run(args: &Args) -> Result<()> {
             .unwrap_or_else(|_| run.display().to_string());
         let eval = run_dir.eval_summary();
         if eval.exists() {
-            rows.push(row(name.clone(), &read_summary(&eval)?));
+            rows.push(RunSummary::read_json(&eval)?.table_row(name.clone()));
         } else {
             eprintln!(
                 "{}: no {} (not evaluated yet); curves only",

@@ -34,6 +34,7 @@ pub async fn run(args: &Args) -> Result<()> {
         episodes: args.episodes,
         lease_ms: args.output.lease_ms,
         world_args: args.output.world_args()?,
+        security: args.output.security.security(),
         ..SwarmSpec::new(args.experiment.clone(), experiment.task.agents, log_dir)?
     };
     eprintln!(

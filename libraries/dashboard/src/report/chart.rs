@@ -3,8 +3,8 @@
 
 use std::fmt::{self, Write as _};
 
-use super::Series;
 use super::ticks::{Axis, nice_axis, tick_label};
+use super::{Banded, Series};
 
 const WIDTH: f64 = 720.0;
 const PLOT_LEFT: f64 = 80.0;
@@ -25,16 +25,49 @@ const PALETTE: [&str; 7] = [
 /// one coloured line per series (a dot for a single point) and a legend. Non-finite points are
 /// left out; with no points at all the chart still has axes and says so.
 pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> String {
+    let series: Vec<&Series> = series.iter().collect();
+    chart(title, x_label, y_label, &series, &[])
+}
+
+/// A line chart of each [`Banded`]'s series over its band (a translucent area of its colour
+/// between the band's low and high values), as [`line_chart`] draws lines: for a mean over seeds
+/// with its confidence interval.
+pub fn banded_chart(title: &str, x_label: &str, y_label: &str, curves: &[Banded]) -> String {
+    let series: Vec<&Series> = curves.iter().map(|c| &c.series).collect();
+    let bands: Vec<&[(f64, f64, f64)]> = curves.iter().map(|c| c.band.as_slice()).collect();
+    chart(title, x_label, y_label, &series, &bands)
+}
+
+fn chart(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[&Series],
+    bands: &[&[(f64, f64, f64)]],
+) -> String {
+    let finite = |&(x, y): &(f64, f64)| x.is_finite() && y.is_finite();
     let curves: Vec<Vec<(f64, f64)>> = series
         .iter()
-        .map(|s| {
-            let finite = |&(x, y): &(f64, f64)| x.is_finite() && y.is_finite();
-            s.points.iter().copied().filter(finite).collect()
+        .map(|s| s.points.iter().copied().filter(finite).collect())
+        .collect();
+    let bands: Vec<Vec<(f64, f64, f64)>> = bands
+        .iter()
+        .map(|b| {
+            b.iter()
+                .copied()
+                .filter(|&(x, lo, hi)| x.is_finite() && lo.is_finite() && hi.is_finite())
+                .collect()
         })
         .collect();
-    let all = || curves.iter().flatten();
-    let (x_min, x_max) = extent(all().map(|p| p.0));
-    let (y_min, y_max) = extent(all().map(|p| p.1));
+    let all = || curves.iter().flatten().copied();
+    let band_ends = || {
+        bands
+            .iter()
+            .flatten()
+            .flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)])
+    };
+    let (x_min, x_max) = extent(all().chain(band_ends()).map(|p| p.0));
+    let (y_min, y_max) = extent(all().chain(band_ends()).map(|p| p.1));
     let frame = Frame {
         x: nice_axis(x_min, x_max, 6),
         y: nice_axis(y_min, y_max, 5),
@@ -71,6 +104,9 @@ pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series]) 
     );
     if curves.iter().all(Vec::is_empty) {
         svg.text(x_mid, y_mid, "middle", "fill=\"#888888\"", "no data");
+    }
+    for (i, band) in bands.iter().enumerate() {
+        frame.draw_band(&mut svg, band, PALETTE[i % PALETTE.len()]);
     }
     for (i, (s, curve)) in series.iter().zip(&curves).enumerate() {
         let colour = PALETTE[i % PALETTE.len()];
@@ -140,6 +176,23 @@ impl Frame {
         }
     }
 
+    /// The area between a band's low and high values: along the lows, back along the highs.
+    fn draw_band(&self, svg: &mut Svg, band: &[(f64, f64, f64)], colour: &str) {
+        if band.len() < 2 {
+            return;
+        }
+        svg.put(format_args!(
+            "<polygon fill=\"{colour}\" fill-opacity=\"0.2\" stroke=\"none\" points=\""
+        ));
+        let lows = band.iter().map(|&(x, lo, _)| (x, lo));
+        let highs = band.iter().rev().map(|&(x, _, hi)| (x, hi));
+        for (i, (x, y)) in lows.chain(highs).enumerate() {
+            let sep = if i == 0 { "" } else { " " };
+            svg.put(format_args!("{sep}{:.1},{:.1}", self.px(x), self.py(y)));
+        }
+        svg.put(format_args!("\"/>\n"));
+    }
+
     fn draw_curve(&self, svg: &mut Svg, curve: &[(f64, f64)], colour: &str) {
         match curve {
             [] => {}
@@ -204,6 +257,7 @@ impl fmt::Display for Escaped<'_> {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp)] // tests compare exact values on purpose
 mod tests {
     use super::*;
 
@@ -329,6 +383,36 @@ mod tests {
         assert_well_formed(&svg);
         assert_eq!(svg.matches("<polyline").count(), 9);
         assert!(svg.contains(&format!("height=\"{}\"", LEGEND_TOP + LEGEND_ROW * 9.0)));
+    }
+
+    #[test]
+    fn bands_are_drawn_under_their_lines_and_widen_the_axes() {
+        let curve = |label: &str, y: f64| Banded {
+            series: Series {
+                label: label.to_owned(),
+                points: vec![(0.0, y), (10.0, y), (20.0, y)],
+            },
+            band: vec![
+                (0.0, y - 1.0, y + 1.0),
+                (10.0, y - 2.0, 90.0),
+                (20.0, y - 1.0, y + 1.0),
+            ],
+        };
+        let svg = banded_chart("t", "x", "y", &[curve("a", 10.0), curve("b", 20.0)]);
+        assert_well_formed(&svg);
+        assert_eq!(svg.matches("<polygon").count(), 2);
+        assert_eq!(svg.matches("<polyline").count(), 2);
+        // Each band is drawn before any line, so no band covers a line.
+        assert!(svg.rfind("<polygon").unwrap() < svg.find("<polyline").unwrap());
+        // The band's top (90) is inside the y axis, whose ticks reach it.
+        assert!(svg.contains(">100<") || svg.contains(">90<"), "{svg}");
+        // A line chart has no band.
+        assert_eq!(
+            line_chart("t", "x", "y", &[curve("a", 1.0).series])
+                .matches("<polygon")
+                .count(),
+            0
+        );
     }
 
     #[test]

@@ -1,5 +1,7 @@
 //! Curves as data, before they are drawn.
 
+use crate::stats::Interval;
+
 /// One curve of a chart: `(x, y)` points in x order, typically (environment steps, metric).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
@@ -24,7 +26,73 @@ pub fn smooth(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// A curve with a band around it: `(x, low, high)` per point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Banded {
+    /// The curve (and its legend entry).
+    pub series: Series,
+    /// The band, in x order.
+    pub band: Vec<(f64, f64, f64)>,
+}
+
+/// The mean of the y values in each bin `[k·width, (k+1)·width)` of x that holds any, at the
+/// bin's centre: runs whose episodes end at different steps then share their x values.
+pub fn binned(points: &[(f64, f64)], width: f64) -> Vec<(f64, f64)> {
+    let mut bins: std::collections::BTreeMap<i64, (f64, usize)> = Default::default();
+    for &(x, y) in points {
+        if x.is_finite() && y.is_finite() {
+            let bin = bins.entry((x / width).floor() as i64).or_default();
+            bin.0 += y;
+            bin.1 += 1;
+        }
+    }
+    bins.into_iter()
+        .map(|(k, (sum, n))| ((k as f64 + 0.5) * width, sum / n as f64))
+        .collect()
+}
+
+/// Several runs' curves (e.g. one per seed) as their mean over the runs with a `level`
+/// confidence band (Student's t, [`Interval`]), per bin of `width` ([`binned`]); only bins that
+/// every run reaches.
+pub fn band_over_runs(label: &str, runs: &[Vec<(f64, f64)>], width: f64, level: f64) -> Banded {
+    let binned: Vec<std::collections::BTreeMap<u64, f64>> = runs
+        .iter()
+        .map(|r| {
+            binned(r, width)
+                .into_iter()
+                .map(|(x, y)| (x.to_bits(), y))
+                .collect()
+        })
+        .collect();
+    let mut points = Vec::new();
+    let mut band = Vec::new();
+    if let Some(first) = binned.first() {
+        for &x in first.keys() {
+            let ys: Option<Vec<f64>> = binned.iter().map(|b| b.get(&x).copied()).collect();
+            let Some(ys) = ys else { continue };
+            let interval = Interval::of(&ys, level);
+            let x = f64::from_bits(x);
+            points.push((x, interval.mean));
+            // One run has no spread to show: its band is the line itself.
+            let half = if interval.half_width.is_finite() {
+                interval.half_width
+            } else {
+                0.0
+            };
+            band.push((x, interval.mean - half, interval.mean + half));
+        }
+    }
+    Banded {
+        series: Series {
+            label: label.to_owned(),
+            points,
+        },
+        band,
+    }
+}
+
 #[cfg(test)]
+#[allow(clippy::float_cmp)] // tests compare exact values on purpose
 mod tests {
     use super::*;
 
@@ -48,6 +116,31 @@ mod tests {
             close(&wide, &[(0.0, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 4.0)]),
             "{wide:?}"
         );
+    }
+
+    #[test]
+    fn bins_and_bands_over_runs() {
+        let a = [(1.0, 1.0), (4.0, 3.0), (12.0, 10.0), (25.0, 7.0)];
+        assert!(close(
+            &binned(&a, 10.0),
+            &[(5.0, 2.0), (15.0, 10.0), (25.0, 7.0)]
+        ));
+        // Three runs: bin 0 holds 2, 4, 6 (mean 4, s = 2); the last bin only the first reaches.
+        let runs = vec![
+            vec![(1.0, 2.0), (15.0, 1.0), (25.0, 9.0)],
+            vec![(2.0, 4.0), (16.0, 1.0)],
+            vec![(3.0, 6.0), (17.0, 1.0)],
+        ];
+        let b = band_over_runs("r", &runs, 10.0, 0.95);
+        assert!(close(&b.series.points, &[(5.0, 4.0), (15.0, 1.0)]), "{b:?}");
+        let half = 4.302_652_729_749_462 * 2.0 / 3f64.sqrt();
+        assert!(
+            (b.band[0].1 - (4.0 - half)).abs() < 1e-9 && (b.band[0].2 - (4.0 + half)).abs() < 1e-9
+        );
+        assert!(b.band[1].1 == 1.0 && b.band[1].2 == 1.0, "no spread: {b:?}");
+        let one = band_over_runs("one", &runs[..1], 10.0, 0.95);
+        assert_eq!(one.band.len(), 3);
+        assert!(one.band.iter().all(|&(_, lo, hi)| lo == hi));
     }
 
     #[test]

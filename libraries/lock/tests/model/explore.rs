@@ -12,7 +12,7 @@ use std::fmt;
 use swarmbridge_lock::AgentId;
 
 use super::fingerprint::FingerprintMap;
-use super::scope::{Faults, Scope, conflict};
+use super::scope::{Faults, LostRule, Scope, conflict};
 use super::world::{Event, Spare, World};
 
 /// The properties checked.
@@ -30,6 +30,9 @@ pub enum Property {
     NoDeadlock,
     /// A fault-free run ends with a move unresolved, or with no commit though a move was safe.
     Progress,
+    /// Nothing but a fault can happen, and an agent that would begin its next move is held back
+    /// by lost neighbours that the safe rule would bypass (the strict rule's stall).
+    Stall,
 }
 
 /// A property violated, with the run that violates it.
@@ -67,6 +70,11 @@ pub struct Report {
     pub depth: usize,
     /// Fewest and most commits in a quiescent world.
     pub commits: (u8, u8),
+    /// Steps in which an agent commits a move while bypassing a lost neighbour.
+    pub bypassing_commits: usize,
+    /// Quiescent worlds in which an agent that would begin its next move waits for a lost
+    /// neighbour that it may not bypass (a lower id, or one it never heard from).
+    pub held_back: usize,
 }
 
 /// A visited world: what was left of the faults, and how it was first reached.
@@ -111,6 +119,8 @@ pub fn explore(scope: &Scope) -> Result<Report, Box<Violation>> {
         quiescent: 0,
         depth: 0,
         commits: (u8::MAX, 0),
+        bypassing_commits: 0,
+        held_back: 0,
     };
     let mut queue = VecDeque::from([(start, start_place, 0)]);
     while let Some((world, place, depth)) = queue.pop_front() {
@@ -121,12 +131,19 @@ pub fn explore(scope: &Scope) -> Result<Report, Box<Violation>> {
             report.quiescent += 1;
             let commits = world.agents.iter().map(|a| a.commits).sum();
             report.commits = (report.commits.0.min(commits), report.commits.1.max(commits));
+            let held = |id| !world.agent(id).crashed && world.would_begin(scope, id);
+            if (0..scope.agents()).any(held) {
+                report.held_back += 1;
+            }
             let checked = check_quiescent(scope, &world, events.is_empty());
             checked.map_err(|found| fail(&seen, place, &world, found))?;
         }
         for event in events {
             report.transitions += 1;
             let next = world.apply(scope, event);
+            if next.bypassing_commits > world.bypassing_commits {
+                report.bypassing_commits += 1;
+            }
             let (core, spare) = (next.core_fingerprint(), next.spare());
             let visits = seen.entry(core).or_default();
             if visits.iter().any(|v| v.spare.covers(spare)) {
@@ -235,8 +252,14 @@ fn check_world(scope: &Scope, world: &World) -> Result<(), Found> {
             ));
         }
     }
-    for (id, agent) in world.agents.iter().enumerate().filter(|(_, a)| !a.crashed) {
-        for (peer, claim) in agent.lock.claims() {
+    for (id, agent) in (0..).zip(&world.agents).filter(|(_, a)| !a.crashed) {
+        // A claim must hold on a neighbour that cannot move without this agent's grant, that is,
+        // one that may not bypass it; a neighbour that may has moved without telling.
+        let bound = agent
+            .lock
+            .claims()
+            .filter(|&(peer, _)| !scope.lost.may_bypass(peer, id));
+        for (peer, claim) in bound {
             let there = world.agent(peer).lock.setpoint();
             if !claim.setpoints().any(|s| s == there) {
                 let detail = format!("agent {id} claims {claim:?} for {peer}, which is at {there}");
@@ -284,9 +307,15 @@ fn released_by_time(scope: &Scope, world: &World, id: AgentId) -> bool {
 
 /// What must hold where nothing but a fault can happen (`terminal`: not even a fault).
 fn check_quiescent(scope: &Scope, world: &World, terminal: bool) -> Result<(), Found> {
-    for (id, agent) in world.agents.iter().enumerate().filter(|(_, a)| !a.crashed) {
+    for (id, agent) in (0..).zip(&world.agents).filter(|(_, a)| !a.crashed) {
         if agent.lock.next_deadline().is_some() || agent.check.is_some() {
             return Err((Property::NoDeadlock, format!("agent {id} is left waiting")));
+        }
+        // Quiescent, so an agent that would begin is held back by a lost neighbour.
+        if world.would_begin(scope, id) && world.neighbourhood(scope, id, LostRule::Bypass).is_ok()
+        {
+            let detail = format!("agent {id} waits for lost neighbours it may bypass");
+            return Err((Property::Stall, detail));
         }
     }
     if !terminal || scope.faults != Faults::NONE {

@@ -69,6 +69,35 @@ pub enum Sabotage {
     FreezeLapsesEarly,
 }
 
+/// What a driver does about a neighbour that liveliness reports gone (DESIGN §9, "Lost
+/// neighbour"). The drivers that keep a lost set forget an entry once a message from that
+/// neighbour is delivered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LostRule {
+    /// Request it anyway (the lock's own contract: a loss only aborts an attempt still waiting
+    /// for its grant), so keep no lost set. The strict rule's runs are runs of this one, so it
+    /// also checks the strict rule's safety.
+    Request,
+    /// Strict: begin no attempt while any neighbour is lost.
+    Wait,
+    /// The safe rule: bypass a lost neighbour if `swarmbridge_lock::may_bypass` allows it (a
+    /// higher id) and a claim on it is held, else wait.
+    Bypass,
+    /// A negative control: bypass any lost neighbour a claim is held on.
+    BypassAny,
+}
+
+impl LostRule {
+    /// Whether `me` may go on without lost neighbour `lost`'s grant (given a claim on it).
+    pub fn may_bypass(self, me: AgentId, lost: AgentId) -> bool {
+        match self {
+            Self::Request | Self::Wait => false,
+            Self::Bypass => swarmbridge_lock::may_bypass(me, lost),
+            Self::BypassAny => true,
+        }
+    }
+}
+
 /// One exhaustive check.
 #[derive(Debug, Clone)]
 pub struct Scope {
@@ -93,6 +122,8 @@ pub struct Scope {
     pub deferred_resolve: bool,
     /// A broken variant, if any.
     pub sabotage: Option<Sabotage>,
+    /// What drivers do about lost neighbours.
+    pub lost: LostRule,
 }
 
 impl Scope {

@@ -4,7 +4,9 @@
 //! Each agent has a few moves to make in order. Its driver (this model) begins an attempt at the
 //! next move whenever the lock lets it, runs Algorithm 1 on the `Check` ("commit iff the proposed
 //! setpoint conflicts with no granted one"), counts a committed or blocked move as done and
-//! retries any other abort.
+//! retries any other abort. What it does about a lost neighbour is the scope's [`LostRule`]: one
+//! it bypasses is not requested, and Algorithm 1 then also checks the proposal against every
+//! setpoint of its claim.
 //!
 //! Time: every agent has its own clock, which jumps to the agent's next deadline when that fires
 //! (nothing in the lock depends on time between deadlines, so nothing is lost). The clocks are
@@ -12,10 +14,12 @@
 //! granter's freeze outlasts the validity of the grant it backs, so it may lapse only once the
 //! attempt it backs is no longer live at its requester. Message delays are unbounded.
 
-use swarmbridge_lock::{AbortReason, AgentId, LockAgent, LockConfig, LockMessage, Output};
+use swarmbridge_lock::{
+    AbortReason, AgentId, LockAgent, LockConfig, LockMessage, MustWait, Neighbourhood, Output,
+};
 
 use super::fingerprint::fingerprint;
-use super::scope::{Channels, Faults, Pos, Sabotage, Scope, conflict};
+use super::scope::{Channels, Faults, LostRule, Pos, Sabotage, Scope, conflict};
 
 /// Grant validity and freeze lease of every toy agent, in clock units.
 const CONFIG: LockConfig = LockConfig {
@@ -117,6 +121,16 @@ pub struct Agent {
     pub actual: Pos,
     /// Moves committed.
     pub commits: u8,
+    /// Neighbours reported lost and not heard from since, one bit per id (kept by drivers whose
+    /// rule looks at it).
+    pub lost: u8,
+    /// The lost neighbours the live attempt bypasses, one bit per id.
+    pub bypassed: u8,
+}
+
+/// The bit of agent `id` in a set of agents.
+pub fn bit(id: AgentId) -> u8 {
+    1 << id
 }
 
 /// The whole toy swarm: agents, network, liveliness reports, what is left of the faults.
@@ -132,6 +146,9 @@ pub struct World {
     pub budget: Faults,
     /// Whether the `MoveWhileFrozen` sabotage has been spent.
     pub rogue_spent: bool,
+    /// Commits made while bypassing a lost neighbour, along the run that first reached this world:
+    /// a statistic of the run, not part of the world (its fingerprint leaves it out).
+    pub bypassing_commits: u32,
 }
 
 impl World {
@@ -149,6 +166,8 @@ impl World {
                     check: None,
                     actual: start,
                     commits: 0,
+                    lost: 0,
+                    bypassed: 0,
                 }
             })
             .collect();
@@ -158,6 +177,7 @@ impl World {
             notices: Vec::new(),
             budget: scope.faults,
             rogue_spent: false,
+            bypassing_commits: 0,
         }
     }
 
@@ -250,13 +270,32 @@ impl World {
     }
 
     /// The driver may start an attempt: a move is left, the attempt budget is not spent, the
-    /// last `Check` is resolved and the lock agrees.
+    /// last `Check` is resolved, the lock agrees and no lost neighbour holds it back.
     fn may_begin(&self, scope: &Scope, id: AgentId) -> bool {
+        self.would_begin(scope, id) && self.neighbourhood(scope, id, scope.lost).is_ok()
+    }
+
+    /// Whether the driver would start an attempt if no neighbour were lost.
+    pub fn would_begin(&self, scope: &Scope, id: AgentId) -> bool {
         let agent = self.agent(id);
         scope.target(id, agent.next_move).is_some()
             && scope.attempts.is_none_or(|most| agent.attempts < most)
             && agent.check.is_none()
             && agent.lock.may_begin(self.now(id))
+    }
+
+    /// Agent `id`'s neighbours for its next attempt under `rule`.
+    pub fn neighbourhood(
+        &self,
+        scope: &Scope,
+        id: AgentId,
+        rule: LostRule,
+    ) -> Result<Neighbourhood, MustWait> {
+        let agent = self.agent(id);
+        let lost = |n: AgentId| agent.lost & bit(n) != 0;
+        agent
+            .lock
+            .neighbourhood(scope.neighbours(id), lost, |me, n| rule.may_bypass(me, n))
     }
 
     /// Agent `id` has a deadline, time passes, and letting its clock reach that deadline lapses
@@ -358,20 +397,24 @@ impl World {
 
     fn deliver(&mut self, scope: &Scope, e: Envelope) {
         let now = self.now(e.to);
-        let out = self.agents[usize::from(e.to)]
-            .lock
-            .handle(now, e.from, e.message);
+        let agent = &mut self.agents[usize::from(e.to)];
+        agent.lost &= !bit(e.from);
+        let out = agent.lock.handle(now, e.from, e.message);
         self.absorb(scope, e.to, out);
     }
 
     fn begin(&mut self, scope: &Scope, id: AgentId) {
         let now = self.now(id);
+        let hood = self
+            .neighbourhood(scope, id, scope.lost)
+            .expect("begin is enabled only when no lost neighbour holds it back");
         let agent = &mut self.agents[usize::from(id)];
         let target = scope.target(id, agent.next_move).expect("begin is enabled");
         agent.attempts += 1;
+        agent.bypassed = hood.bypassed.iter().fold(0, |set, &n| set | bit(n));
         let out = agent
             .lock
-            .begin(now, target, scope.neighbours(id))
+            .begin(now, target, hood.requested)
             .expect("begin is enabled only when the lock may begin");
         self.absorb(scope, id, out);
     }
@@ -382,6 +425,8 @@ impl World {
         agent.crashed = true;
         agent.check = None;
         agent.attempts = 0;
+        agent.lost = 0;
+        agent.bypassed = 0;
         // A crashed agent never acts again and is observed only through its setpoint, so its
         // lock's other state is replaced by a canonical one: worlds that differ only there merge.
         let setpoint = agent.lock.setpoint();
@@ -399,9 +444,11 @@ impl World {
 
     fn lose(&mut self, scope: &Scope, observer: AgentId, lost: AgentId) {
         let now = self.now(observer);
-        let out = self.agents[usize::from(observer)]
-            .lock
-            .neighbour_lost(now, lost);
+        let agent = &mut self.agents[usize::from(observer)];
+        if scope.lost != LostRule::Request {
+            agent.lost |= bit(lost);
+        }
+        let out = agent.lock.neighbour_lost(now, lost);
         self.absorb(scope, observer, out);
     }
 
@@ -413,7 +460,14 @@ impl World {
         let proposed = scope
             .target(id, agent.next_move)
             .expect("a check is for a move");
-        let safe = grants.iter().all(|&(_, g)| !conflict(proposed, g));
+        let mut bypassed = (0..scope.agents()).filter(|&n| agent.bypassed & bit(n) != 0);
+        // A claim is never dropped, so a bypassed neighbour's cannot go missing; if it did, no
+        // commit.
+        let clear_of_bypassed = bypassed.all(|n| {
+            let claim = agent.lock.claim(n);
+            claim.is_some_and(|c| c.setpoints().all(|s| !conflict(proposed, s)))
+        });
+        let safe = clear_of_bypassed && grants.iter().all(|&(_, g)| !conflict(proposed, g));
         let out = agent.lock.resolve(now, safe);
         let committed = out.iter().any(|o| matches!(o, Output::Committed { .. }));
         self.absorb(scope, id, out);
@@ -440,10 +494,13 @@ impl World {
                 Output::Check { grants, .. } => self.agents[usize::from(id)].check = Some(grants),
                 Output::Committed { setpoint, .. } => {
                     let agent = &mut self.agents[usize::from(id)];
+                    let bypassing = agent.bypassed != 0;
                     agent.actual = setpoint;
                     agent.next_move += 1;
                     agent.commits += 1;
                     agent.check = None;
+                    agent.bypassed = 0;
+                    self.bypassing_commits += u32::from(bypassing);
                 }
                 Output::Aborted { reason, .. } => {
                     let agent = &mut self.agents[usize::from(id)];
@@ -454,6 +511,7 @@ impl World {
                         && scope.sabotage == Some(Sabotage::CommitOnExpiredGrant);
                     if !keeps_expired_check {
                         agent.check = None;
+                        agent.bypassed = 0;
                     }
                 }
             }
