@@ -77,3 +77,19 @@ impl Drop for Scratch {
         }
     }
 }
+
+/// Runs `command` to its end and returns its output, failing the test with its stdout and stderr
+/// if it did not succeed.
+pub fn succeeded(command: &mut std::process::Command) -> std::process::Output {
+    let out = command
+        .output()
+        .unwrap_or_else(|e| panic!("running {command:?}: {e}"));
+    assert!(
+        out.status.success(),
+        "{command:?} failed ({}):\n{}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}

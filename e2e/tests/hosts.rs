@@ -17,7 +17,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
-use swarmbridge_e2e::{Scratch, bin_dir};
+use swarmbridge_e2e::{Scratch, bin_dir, succeeded};
 
 /// One network of this test: a bridge in a namespace of its own, and hosts wired to it.
 struct Net {
@@ -149,17 +149,12 @@ fn experiment(scratch: &Scratch, episodes: usize) -> PathBuf {
 /// `swarmbridge certs` for 3 agents.
 fn certs(scratch: &Scratch, args: &[&str]) -> PathBuf {
     let dir = scratch.0.join("certs");
-    let out = Command::new(bin_dir().join("swarmbridge"))
-        .args(["certs", "--out"])
-        .arg(&dir)
-        .args(["--agents", "3"])
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeded(
+        Command::new(bin_dir().join("swarmbridge"))
+            .args(["certs", "--out"])
+            .arg(&dir)
+            .args(["--agents", "3"])
+            .args(args),
     );
     dir
 }

@@ -8,7 +8,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use swarmbridge_e2e::{Scratch, bin_dir};
+use swarmbridge_e2e::{Scratch, bin_dir, succeeded};
 use swarmbridge_experiment::RunDir;
 use swarmbridge_qnet::checkpoint::{self, CheckpointState};
 
@@ -248,16 +248,7 @@ fn greedy_coverage_after(name: &str, learning_rate: f64) -> f64 {
     );
     let file = scratch.experiment("e", &toml);
     let run = scratch.0.join("run");
-    let out = train(&file, &run, "16")
-        .stdout(Stdio::piped())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "train failed: {}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(train(&file, &run, "16").stdout(Stdio::piped()));
     let eval: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(RunDir::new(&run).eval_summary()).unwrap())
             .unwrap();

@@ -5,7 +5,7 @@
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use swarmbridge_e2e::{Scratch, bin_dir};
+use swarmbridge_e2e::{Scratch, bin_dir, succeeded};
 
 fn run(scratch: &Scratch, experiment: &str) -> serde_json::Value {
     run_with(scratch, experiment, &[])
@@ -120,19 +120,14 @@ fn a_recorded_run_audits_again_to_the_worlds_own_figures() {
         ],
     );
     let (json, plots) = (scratch.0.join("audit.json"), scratch.0.join("plots"));
-    let out = Command::new(bin_dir().join("swarmbridge"))
-        .arg("audit")
-        .arg(&recording)
-        .arg("--json")
-        .arg(&json)
-        .arg("--plot")
-        .arg(&plots)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeded(
+        Command::new(bin_dir().join("swarmbridge"))
+            .arg("audit")
+            .arg(&recording)
+            .arg("--json")
+            .arg(&json)
+            .arg("--plot")
+            .arg(&plots),
     );
     let audit: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
