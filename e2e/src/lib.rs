@@ -64,9 +64,14 @@ impl Scratch {
         }
     }
 
-    /// The text of a process's log (`world`, `agent0`, …).
+    /// The text of a launched process's log (`world`, `agent0`, …), in `logs/`.
     pub fn log(&self, name: &str) -> String {
         std::fs::read_to_string(self.0.join("logs").join(format!("{name}.log"))).unwrap_or_default()
+    }
+
+    /// The text of a hand-started process's log (`world`, `agent0`, …), in the folder itself.
+    pub fn log_file(&self, name: &str) -> String {
+        std::fs::read_to_string(self.0.join(format!("{name}.log"))).unwrap_or_default()
     }
 }
 

@@ -5,7 +5,10 @@
 //!
 //! - peers over mutual TLS (QUIC), found by gossip through the world;
 //! - a stock Zenoh router (`zenohd`, from crates.io) with every process its client;
-//! - a partition: one agent's link cut for longer than the transport lease, then restored.
+//! - a partition: one agent's link cut for longer than the transport lease, then restored;
+//! - a partial partition: the world and one agent unable to reach each other, over and over,
+//!   while that agent still hears its neighbours (the world holds its UAV where the agent's last
+//!   commit may not have reached it).
 //!
 //! Every episode finishes with zero violations. Where namespaces cannot be made (not root, no
 //! `ip`), each test says so and passes without running: it cannot speak for such a machine.
@@ -110,6 +113,18 @@ impl Net {
     }
 }
 
+impl Net {
+    /// Makes hosts `a` and `b` unable to reach each other (`cut`) or able again, every other
+    /// link untouched: a route that drops what each sends to the other.
+    fn cut_between(&self, a: usize, b: usize, cut: bool) {
+        let verb = if cut { "add" } else { "del" };
+        for (from, to) in [(a, b), (b, a)] {
+            let to = format!("{}/32", self.hosts[to].address);
+            ip(&["-n", &self.hosts[from].ns, "route", verb, "blackhole", &to]).unwrap();
+        }
+    }
+}
+
 impl Drop for Net {
     fn drop(&mut self) {
         for child in &mut self.children {
@@ -137,11 +152,22 @@ fn net(hosts: usize) -> Option<Net> {
 const EPISODES: usize = 6;
 
 fn experiment(scratch: &Scratch, episodes: usize) -> PathBuf {
+    experiment_with(scratch, "slot", episodes, 2, "")
+}
+
+/// The hosts' experiment flying `policy` in `arenas` arenas, `task` appended to its task table.
+fn experiment_with(
+    scratch: &Scratch,
+    policy: &str,
+    episodes: usize,
+    arenas: usize,
+    task: &str,
+) -> PathBuf {
     scratch.experiment(
         "hosts",
         &format!(
-            "name = \"hosts\"\npolicy = \"slot\"\n[run]\narenas = 2\nepisodes = {episodes}\n\
-             [task]\nagents = 3\n"
+            "name = \"hosts\"\npolicy = \"{policy}\"\n[run]\narenas = {arenas}\nepisodes = {episodes}\n\
+             [task]\nagents = 3\n{task}"
         ),
     )
 }
@@ -165,15 +191,15 @@ fn args(items: &[&str], config: &Path) -> Vec<String> {
     v
 }
 
-/// Starts the world on host `world` and agent i on host `first_agent + i`, for `episodes`.
+/// Starts the world on host `world` and agent i on host `first_agent + i`, on `experiment`.
 fn start_swarm(
     net: &mut Net,
     scratch: &Scratch,
     certs: &Path,
     (world, first_agent): (usize, usize),
-    episodes: usize,
+    experiment: &Path,
 ) {
-    let experiment = experiment(scratch, episodes).display().to_string();
+    let experiment = experiment.display().to_string();
     let result = scratch.0.join("result.json").display().to_string();
     let bins = bin_dir();
     let common = ["--run", "hosts", "--experiment", &experiment];
@@ -213,6 +239,19 @@ fn result(scratch: &Scratch, limit: Duration) -> serde_json::Value {
     );
 }
 
+/// Waits until the world has seen every agent and started its episodes.
+fn wait_for_start(scratch: &Scratch) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while !scratch.log_file("world").contains("starting") {
+        assert!(
+            Instant::now() < deadline,
+            "the swarm never started:\n{}",
+            scratch.log_file("world")
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
 fn assert_safe_and_complete(result: &serde_json::Value, episodes: usize) {
     assert_eq!(result["episodes"], episodes, "{result}");
     assert_eq!(result["safety_violations"], 0, "{result}");
@@ -225,7 +264,13 @@ fn peers_on_separate_hosts_over_mutual_tls() {
     let scratch = Scratch::new("hosts-peers");
     let endpoint = format!("quic/{}:7447", net.hosts[0].address);
     let certs = certs(&scratch, &["--endpoint", &endpoint]);
-    start_swarm(&mut net, &scratch, &certs, (0, 1), EPISODES);
+    start_swarm(
+        &mut net,
+        &scratch,
+        &certs,
+        (0, 1),
+        &experiment(&scratch, EPISODES),
+    );
     assert_safe_and_complete(&result(&scratch, Duration::from_secs(240)), EPISODES);
 }
 
@@ -248,7 +293,13 @@ fn clients_of_a_stock_router_on_separate_hosts() {
         certs.join("router.json5").display().to_string(),
     ];
     net.spawn(0, &zenohd, &router, &scratch.0.join("router.log"));
-    start_swarm(&mut net, &scratch, &certs, (1, 2), EPISODES);
+    start_swarm(
+        &mut net,
+        &scratch,
+        &certs,
+        (1, 2),
+        &experiment(&scratch, EPISODES),
+    );
     assert_safe_and_complete(&result(&scratch, Duration::from_secs(240)), EPISODES);
 }
 
@@ -260,17 +311,9 @@ fn an_agent_cut_off_beyond_its_lease_holds_and_rejoins() {
     let certs = certs(&scratch, &["--endpoint", &endpoint, "--lease-ms", "1000"]);
     // Long enough that the cut falls inside the run.
     let episodes = 4 * EPISODES;
-    start_swarm(&mut net, &scratch, &certs, (0, 1), episodes);
-    let world_log = || std::fs::read_to_string(scratch.0.join("world.log")).unwrap_or_default();
-    let deadline = Instant::now() + Duration::from_secs(120);
-    while !world_log().contains("starting") {
-        assert!(
-            Instant::now() < deadline,
-            "the swarm never started:\n{}",
-            world_log()
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    let experiment = experiment(&scratch, episodes);
+    start_swarm(&mut net, &scratch, &certs, (0, 1), &experiment);
+    wait_for_start(&scratch);
     std::thread::sleep(Duration::from_secs(2));
     // Agent 1 (host 2): three leases off the network.
     net.link(2, false);
@@ -278,8 +321,8 @@ fn an_agent_cut_off_beyond_its_lease_holds_and_rejoins() {
     net.link(2, true);
     let result = result(&scratch, Duration::from_secs(360));
     assert_safe_and_complete(&result, episodes);
-    let world = world_log();
-    let agent = std::fs::read_to_string(scratch.0.join("agent1.log")).unwrap_or_default();
+    let world = scratch.log_file("world");
+    let agent = scratch.log_file("agent1");
     assert!(
         world.contains("releasing it agent=1"),
         "the world released the cut agent (its UAV holds):\n{world}"
@@ -291,3 +334,43 @@ fn an_agent_cut_off_beyond_its_lease_holds_and_rejoins() {
     );
     assert!(agent.contains("the world is back"), "{agent}");
 }
+
+#[test]
+fn a_world_and_an_agent_cut_from_each_other_alone_stay_safe() {
+    let Some(mut net) = net(4) else { return };
+    let scratch = Scratch::new("hosts-partial");
+    let endpoint = format!("quic/{}:7447", net.hosts[0].address);
+    let certs = certs(&scratch, &["--endpoint", &endpoint, "--lease-ms", "1000"]);
+    // Close quarters (a small arena) and many arenas, so that the cut agent's UAV has
+    // neighbours moving near it and commits are under way whenever a cut begins.
+    let episodes = 128;
+    let experiment = experiment_with(&scratch, PARTIAL_POLICY, episodes, 64, PARTIAL_TASK);
+    start_swarm(&mut net, &scratch, &certs, (0, 1), &experiment);
+    wait_for_start(&scratch);
+    // The world (host 0) and agent 1 (host 2) apart for two leases, then together, over and
+    // over; agent 1 and its neighbours hear each other throughout.
+    for _ in 0..PARTIAL_CUTS {
+        net.cut_between(0, 2, true);
+        std::thread::sleep(Duration::from_secs(2));
+        net.cut_between(0, 2, false);
+        std::thread::sleep(Duration::from_secs(2));
+    }
+    let result = result(&scratch, Duration::from_secs(600));
+    let world = scratch.log_file("world");
+    assert!(
+        world.contains("releasing it agent=1"),
+        "the world released the agent cut from it:\n{world}"
+    );
+    assert!(
+        scratch.log_file("agent1").contains("the world is back"),
+        "{}",
+        scratch.log_file("agent1")
+    );
+    assert_safe_and_complete(&result, episodes);
+}
+
+/// The policy and task of the partial-partition test.
+const PARTIAL_POLICY: &str = "random";
+const PARTIAL_TASK: &str = "";
+/// How many times the partial-partition test cuts the world from an agent.
+const PARTIAL_CUTS: usize = 8;

@@ -86,6 +86,28 @@ fn five_agents_with_the_filter_never_violate_safety_and_the_filter_acts() {
     );
 }
 
+/// Ten agents, eleven processes on this machine's two cores: a short run, then the same run
+/// without the filter as the negative control (the audit must see what the filter prevents).
+#[test]
+fn ten_agents_with_the_filter_never_violate_safety_and_without_it_do() {
+    let short = |filter| {
+        experiment(10, filter, "random", 2, 4).replace("[task]\n", "[task]\nepisode_steps = 40\n")
+    };
+    let scratch = Scratch::new("n10-on");
+    let v = run(&scratch, &short(true));
+    check_fields(&v, 4);
+    assert_eq!(v["safety_violations"].as_u64(), Some(0), "{v}");
+    assert_eq!(v["collisions"].as_u64(), Some(0), "{v}");
+    assert!(
+        v["interventions_mean"].as_f64().unwrap() > 0.0,
+        "the filter never acted: {v}"
+    );
+    let scratch = Scratch::new("n10-off");
+    let v = run(&scratch, &short(false));
+    check_fields(&v, 4);
+    assert!(v["safety_violations"].as_u64().unwrap() > 0, "{v}");
+}
+
 #[test]
 fn without_the_filter_the_audit_sees_violations() {
     for agents in [3, 5] {

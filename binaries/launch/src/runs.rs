@@ -5,17 +5,17 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use swarmbridge_experiment::Experiment;
 use swarmbridge_sim::recording::RecordEvery;
 
 pub use swarmbridge_dashboard::RunSummary;
 
-use crate::swarm::{Security, Swarm, SwarmEvent, SwarmSpec};
+use crate::swarm::{Security, Swarm, SwarmEvent, SwarmSpec, WORLD};
 
-/// How long the launcher waits for the world's last reports after a process exited cleanly.
-const REPORT_GRACE: Duration = Duration::from_secs(10);
+/// How long the launcher waits for the world to exit once the swarm began to finish.
+const EXIT_GRACE: Duration = Duration::from_secs(10);
 
 /// The flags of every command that runs a swarm and reports its episodes (`run`, `eval`).
 #[derive(Debug, clap::Args)]
@@ -136,9 +136,21 @@ pub fn describe(experiment: &Experiment) -> String {
     )
 }
 
+/// The world's result file in a launched swarm's log directory.
+const WORLD_RESULT: &str = "world-result.json";
+
 /// Runs a swarm to completion and returns its summary.
+///
+/// The summary is the world's own result file, read once the world has exited cleanly: the bus
+/// only carries progress. A message put just before a process exits can be lost with its links
+/// (a QUIC connection closed with data still unsent), and the world's last report is exactly
+/// such a message, so a run's record must not depend on it.
 pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<RunSummary> {
-    let mut swarm = Swarm::spawn(spec).await?;
+    let result = spec.log_dir.join(WORLD_RESULT);
+    let mut spec = spec.clone();
+    spec.world_args
+        .extend(["--json".to_owned(), result.display().to_string()]);
+    let mut swarm = Swarm::spawn(&spec).await?;
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -150,18 +162,17 @@ pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<Ru
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let mut episodes = Vec::with_capacity(total);
-    // Set when a process has exited cleanly: the world's last reports may still be on the wire
-    // (the exit can be seen first), so they get this long to arrive.
-    let mut reports_due: Option<tokio::time::Instant> = None;
+    // Set when the world said it is done or another process exited cleanly (agents leave when
+    // they hear the world's last report): the world's own exit is then due within this long.
+    let mut exit_due: Option<tokio::time::Instant> = None;
     let outcome = loop {
-        let event = match reports_due {
+        let event = match exit_due {
             None => swarm.next().await,
             Some(deadline) => match tokio::time::timeout_at(deadline, swarm.next()).await {
                 Ok(event) => event,
                 Err(_) => {
                     break Err(anyhow::anyhow!(
-                        "the swarm began to exit cleanly but the world's final report never arrived; logs in {}",
+                        "the swarm began to finish but the world did not exit within {EXIT_GRACE:?}; logs in {}",
                         swarm.log_dir.display()
                     ));
                 }
@@ -181,18 +192,15 @@ pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<Ru
                         ));
                     }
                     bar.inc(1);
-                    episodes.push(e);
                 }
             }
-            Ok(SwarmEvent::Done {
-                decision_steps_per_s,
-                refused,
-            }) => break Ok((decision_steps_per_s, refused)),
-            // The world exits once it has sent its last reports, and the agents once they have
-            // heard them: any of them can be seen before the reports arrive, so the grace runs
-            // from the first clean exit and later clean exits do not shorten or end it.
-            Ok(SwarmEvent::Exited { success: true, .. }) => {
-                reports_due.get_or_insert(tokio::time::Instant::now() + REPORT_GRACE);
+            Ok(SwarmEvent::Exited {
+                name,
+                success: true,
+                ..
+            }) if name == WORLD => break Ok(()),
+            Ok(SwarmEvent::Done { .. } | SwarmEvent::Exited { success: true, .. }) => {
+                exit_due.get_or_insert(tokio::time::Instant::now() + EXIT_GRACE);
             }
             Ok(SwarmEvent::Exited { name, how, .. }) => {
                 break Err(anyhow::anyhow!(
@@ -205,10 +213,12 @@ pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<Ru
     };
     bar.finish_and_clear();
     swarm.shutdown(Duration::from_secs(5)).await?;
-    let (rate, refused) = outcome?;
-    Ok(RunSummary {
-        refused_messages: refused,
-        ..RunSummary::of(episodes, rate)
+    outcome?;
+    RunSummary::read_json(&result).with_context(|| {
+        format!(
+            "the world exited cleanly but its result file {} is unreadable",
+            result.display()
+        )
     })
 }
 

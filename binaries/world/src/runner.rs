@@ -25,7 +25,7 @@ use nalgebra::Vector2;
 use swarmbridge_experiment::Experiment;
 use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::swarm::{
-    ArenaEvent, ArenaId, ArenaReply, EpisodeReport, EventKind, Wake,
+    ArenaEvent, ArenaId, ArenaReply, EpisodeReport, EventKind, Neighbour, Wake,
 };
 use swarmbridge_safety::tracking;
 use swarmbridge_sim::recording::{Frame, RecordEvery, StepEnd};
@@ -435,9 +435,13 @@ impl ArenaRunner {
     fn event(&self, i: usize, kind: EventKind, graph: &RadioGraph) -> ArenaEvent {
         let n = self.agents.len();
         let config = self.arena().config();
+        let setpoints = self.arena().setpoints();
         let neighbours = (0..n)
             .filter(|&j| j != i && graph.adjacent(i, j))
-            .map(|j| j as AgentId)
+            .map(|j| Neighbour {
+                id: j as AgentId,
+                setpoint: [setpoints[j].x, setpoints[j].y],
+            })
             .collect();
         let targets = self.arena().targets().positions().map(|t| {
             let m = config.to_metres(t);

@@ -70,8 +70,8 @@ pub struct ArenaEvent {
     pub state: StateVector,
     /// The setpoint the world applies now, m (at the start of an episode: the initial setpoint).
     pub setpoint: Setpoint,
-    /// Agents within radio range now.
-    pub neighbours: Vec<AgentId>,
+    /// Agents within radio range now, with the setpoints the world flies their UAVs to.
+    pub neighbours: Vec<Neighbour>,
     /// Positions of targets T1 and T2, m.
     pub targets: [Setpoint; 2],
     /// Decide: team reward of the decision step that just ended (0 at an episode's start).
@@ -79,6 +79,18 @@ pub struct ArenaEvent {
     /// Decide: the decision step that just ended was the episode's last; this event starts a new
     /// episode (the state and setpoint are the new episode's).
     pub episode_ended: bool,
+}
+
+/// A neighbour as the world sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Neighbour {
+    /// The agent.
+    pub id: AgentId,
+    /// The setpoint the world applies to its UAV now, m. Usually the one its neighbours were
+    /// told under the lock; it differs when a commit has not reached the world (a reply in
+    /// flight, or lost with a link to the world while the links between agents held), and
+    /// then the UAV is where the world says, so a neighbour checks against both.
+    pub setpoint: Setpoint,
 }
 
 /// World → agent: the events of every arena that needs this agent now.
@@ -244,8 +256,9 @@ impl Message for WorldToAgent {
             check_setpoint("targets", &e.targets[1])?;
             check_finite("reward", &[e.reward])?;
             check_len("neighbours", e.neighbours.len(), MAX_AGENTS)?;
-            for &n in &e.neighbours {
-                check_agent("neighbours", n)?;
+            for n in &e.neighbours {
+                check_agent("neighbours", n.id)?;
+                check_setpoint("neighbours", &n.setpoint)?;
             }
         }
         Ok(())
@@ -344,7 +357,16 @@ mod tests {
             decision_step: 40,
             state: [0.1; 12],
             setpoint: [1.0, 2.0],
-            neighbours: vec![0, 2],
+            neighbours: vec![
+                Neighbour {
+                    id: 0,
+                    setpoint: [3.0, 2.0],
+                },
+                Neighbour {
+                    id: 2,
+                    setpoint: [1.0, 4.0],
+                },
+            ],
             targets: [[0.0, 0.0], [10.0, 5.0]],
             reward: -0.3,
             episode_ended: false,
@@ -381,7 +403,10 @@ mod tests {
         e.state[4] = f64::INFINITY;
         assert!(encode(&WorldToAgent { events: vec![e] }).is_err());
         let mut e = event();
-        e.neighbours = vec![MAX_AGENTS as AgentId];
+        e.neighbours[0].id = MAX_AGENTS as AgentId;
+        assert!(encode(&WorldToAgent { events: vec![e] }).is_err());
+        let mut e = event();
+        e.neighbours[1].setpoint[0] = f64::NAN;
         assert!(encode(&WorldToAgent { events: vec![e] }).is_err());
         let too_many = WorldToAgent {
             events: vec![event(); MAX_ARENAS + 1],

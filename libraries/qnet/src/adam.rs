@@ -175,24 +175,36 @@ mod tests {
     use super::*;
     use tch::nn::{Module, OptimizerConfig};
 
-    /// A small network and a fixed regression problem.
+    /// Numbers in [-0.5, 0.5] that depend only on `seed`: libtorch's generator is one per
+    /// process, and the tests running beside these draw from it too.
+    fn fixed(shape: &[i64], seed: i64) -> Tensor {
+        let n: i64 = shape.iter().product();
+        let values: Vec<f32> = (0..n)
+            .map(|k| (0.5 * ((k as f64 + 1.0) * (seed as f64 + 1.618)).sin()) as f32)
+            .collect();
+        Tensor::from_slice(&values).reshape(shape)
+    }
+
+    /// A small network, its weights fixed by `seed`, and a fixed regression problem.
     fn net(seed: i64) -> (nn::VarStore, nn::Sequential) {
-        tch::manual_seed(seed);
         let vs = nn::VarStore::new(Device::Cpu);
         let root = vs.root();
         let seq = nn::seq()
             .add(nn::linear(&root / "l1", 6, 16, Default::default()))
             .add_fn(|x| x.tanh())
             .add(nn::linear(&root / "l2", 16, 3, Default::default()));
+        tch::no_grad(|| {
+            let mut variables: Vec<_> = vs.variables().into_iter().collect();
+            variables.sort_by(|a, b| a.0.cmp(&b.0));
+            for (k, (_, mut t)) in variables.into_iter().enumerate() {
+                t.copy_(&fixed(&t.size(), seed * 16 + k as i64));
+            }
+        });
         (vs, seq)
     }
 
     fn data() -> (Tensor, Tensor) {
-        tch::manual_seed(99);
-        (
-            Tensor::randn([32, 6], tch::kind::FLOAT_CPU),
-            Tensor::randn([32, 3], tch::kind::FLOAT_CPU),
-        )
+        (fixed(&[32, 6], 99), fixed(&[32, 3], 100))
     }
 
     fn loss(seq: &nn::Sequential, x: &Tensor, y: &Tensor) -> Tensor {

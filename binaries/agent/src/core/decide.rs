@@ -48,7 +48,8 @@ impl ArenaAgent {
         self.track = None;
         self.awaiting_action = None;
         let position = horizontal(&self.state);
-        for &n in &self.neighbours {
+        let neighbours: Vec<AgentId> = self.neighbour_ids().collect();
+        for n in neighbours {
             out.peer(
                 n,
                 self.arena,
@@ -101,17 +102,16 @@ impl ArenaAgent {
         let current = self.step();
         let heard = |n: &AgentId| self.statuses.get(n).is_some_and(|s| s.step == current);
         let lost = |n: &AgentId| self.lost & (1 << n) != 0;
-        if now_us < pending.deadline_us && !self.neighbours.iter().all(|n| heard(n) || lost(n)) {
+        if now_us < pending.deadline_us && !self.neighbour_ids().all(|n| heard(&n) || lost(&n)) {
             return;
         }
         let seq = pending.seq;
         self.decide = None;
         let task = &shared.task;
         let views: Vec<NeighbourView> = self
-            .neighbours
-            .iter()
+            .neighbour_ids()
             .filter(|n| heard(n))
-            .filter_map(|n| self.statuses.get(n).map(|s| (*n, s)))
+            .filter_map(|n| self.statuses.get(&n).map(|s| (n, s)))
             .map(|(n, s)| NeighbourView {
                 id: usize::from(n),
                 position: task.to_normalized(vec2(s.position)),

@@ -26,7 +26,7 @@ use swarmbridge_lock::{LockAgent, LockConfig};
 use swarmbridge_protocol::learning::Transition;
 use swarmbridge_protocol::lock::{AgentId, Setpoint};
 use swarmbridge_protocol::swarm::{
-    ArenaEvent, ArenaId, ArenaReply, EventKind, PeerBody, PeerItem, Wake,
+    ArenaEvent, ArenaId, ArenaReply, EventKind, Neighbour, PeerBody, PeerItem, Wake,
 };
 use swarmbridge_safety::{SetGeometry, tracking};
 use swarmbridge_task::action::Action;
@@ -100,7 +100,8 @@ pub struct ArenaAgent {
     setpoint: Vector2<f64>,
     target_point: Vector2<f64>,
     targets: [Setpoint; 2],
-    neighbours: Vec<AgentId>,
+    /// The neighbours of the last event, with the setpoints the world flies their UAVs to.
+    neighbours: Vec<Neighbour>,
     last_action: Action,
     /// Neighbours that blocked this agent in the decision step in progress / the last one.
     blocked_by: u64,
@@ -180,6 +181,19 @@ impl ArenaAgent {
             episode: self.episode,
             decision_step: self.decision_step,
         }
+    }
+
+    /// The ids of the neighbours of the last event.
+    fn neighbour_ids(&self) -> impl Iterator<Item = AgentId> + '_ {
+        self.neighbours.iter().map(|n| n.id)
+    }
+
+    /// The setpoint the world flies neighbour `id`'s UAV to, as of the last event.
+    fn applied_setpoint(&self, id: AgentId) -> Option<Setpoint> {
+        self.neighbours
+            .iter()
+            .find(|n| n.id == id)
+            .map(|n| n.setpoint)
     }
 
     /// The earliest time at which [`Self::tick`] has something to do, µs.

@@ -32,7 +32,16 @@ fn act_slot(a: &mut ArenaAgent, sh: &Shared, out: &mut Outbox) {
     }
 }
 
-fn event(kind: EventKind, seq: u32, setpoint: Setpoint, neighbours: Vec<AgentId>) -> ArenaEvent {
+/// Where the tests' neighbours are when nothing puts them elsewhere: far from the origin.
+const AWAY: Setpoint = [6.0, 0.0];
+
+/// An event with `neighbours` at the setpoints the world flies them to.
+fn event(
+    kind: EventKind,
+    seq: u32,
+    setpoint: Setpoint,
+    neighbours: &[(AgentId, Setpoint)],
+) -> ArenaEvent {
     let mut state = [0.0; 12];
     state[1] = setpoint[0];
     state[3] = setpoint[1];
@@ -45,7 +54,10 @@ fn event(kind: EventKind, seq: u32, setpoint: Setpoint, neighbours: Vec<AgentId>
         decision_step: if kind == EventKind::Decide { 0 } else { 1 },
         state,
         setpoint,
-        neighbours,
+        neighbours: neighbours
+            .iter()
+            .map(|&(id, setpoint)| Neighbour { id, setpoint })
+            .collect(),
         targets: [[0.0, 0.0], [12.0, 0.0]],
         reward: 0.0,
         episode_ended: false,
@@ -60,7 +72,7 @@ fn a_lone_agent_decides_at_once_and_commits_its_step() {
     a.on_event(
         &sh,
         0,
-        &event(EventKind::Decide, 1, [2.0, 2.0], vec![]),
+        &event(EventKind::Decide, 1, [2.0, 2.0], &[]),
         &mut out,
     );
     act_slot(&mut a, &sh, &mut out);
@@ -73,7 +85,7 @@ fn a_lone_agent_decides_at_once_and_commits_its_step() {
     a.on_event(
         &sh,
         10,
-        &event(EventKind::Track, 2, [2.0, 2.0], vec![]),
+        &event(EventKind::Track, 2, [2.0, 2.0], &[]),
         &mut out,
     );
     let tracked = out.world.pop().unwrap();
@@ -93,7 +105,7 @@ fn a_decision_waits_for_the_neighbours_status_but_not_forever() {
     a.on_event(
         &sh,
         0,
-        &event(EventKind::Decide, 1, [2.0, 2.0], vec![1]),
+        &event(EventKind::Decide, 1, [2.0, 2.0], &[(1, AWAY)]),
         &mut out,
     );
     assert!(out.world.is_empty(), "waits for agent 1's status");
@@ -121,7 +133,7 @@ fn ready_to_track(me: AgentId, neighbour: AgentId) -> (Shared, ArenaAgent) {
     a.on_event(
         &sh,
         0,
-        &event(EventKind::Decide, 1, [0.0, 0.0], vec![neighbour]),
+        &event(EventKind::Decide, 1, [0.0, 0.0], &[(neighbour, AWAY)]),
         &mut out,
     );
     a.tick(&sh, 2000, &mut out);
@@ -130,13 +142,18 @@ fn ready_to_track(me: AgentId, neighbour: AgentId) -> (Shared, ArenaAgent) {
     (sh, a)
 }
 
-fn track_with_one_neighbour(neighbour_at: Setpoint, item_episode: u32) -> Outbox {
+/// A step tried with neighbour 1 granting at `neighbour_at`, the world flying it to `applied`.
+fn track_with_one_neighbour(
+    neighbour_at: Setpoint,
+    applied: Setpoint,
+    item_episode: u32,
+) -> Outbox {
     let (sh, mut a) = ready_to_track(0, 1);
     let mut out = Outbox::default();
     a.on_event(
         &sh,
         10,
-        &event(EventKind::Track, 2, [0.0, 0.0], vec![1]),
+        &event(EventKind::Track, 2, [0.0, 0.0], &[(1, applied)]),
         &mut out,
     );
     let request = out.peers.remove(&1).unwrap().remove(0);
@@ -157,7 +174,7 @@ fn track_with_one_neighbour(neighbour_at: Setpoint, item_episode: u32) -> Outbox
 
 #[test]
 fn a_close_neighbour_blocks_the_step_and_is_recorded() {
-    let mut out = track_with_one_neighbour([1.1, 0.0], 0);
+    let mut out = track_with_one_neighbour([1.1, 0.0], [1.1, 0.0], 0);
     let reply = out.world.pop().unwrap();
     assert_eq!(
         (reply.wake, reply.blocked, reply.setpoint),
@@ -178,10 +195,27 @@ fn a_close_neighbour_blocks_the_step_and_is_recorded() {
 
 #[test]
 fn a_distant_neighbour_lets_the_step_commit() {
-    let mut out = track_with_one_neighbour([6.0, 0.0], 0);
+    let mut out = track_with_one_neighbour(AWAY, AWAY, 0);
     let reply = out.world.pop().unwrap();
     assert!(!reply.blocked);
     assert!(reply.setpoint[0] > 0.1);
+}
+
+/// A neighbour whose last commit has not reached the world grants at its new setpoint while the
+/// world still flies its UAV to the old one: the step is checked against both.
+#[test]
+fn a_neighbour_the_world_still_flies_elsewhere_blocks_there_too() {
+    let mut out = track_with_one_neighbour(AWAY, [1.1, 0.0], 0);
+    let reply = out.world.pop().unwrap();
+    assert_eq!(
+        (reply.wake, reply.blocked, reply.setpoint),
+        (Wake::NeighbourChange, true, [0.0, 0.0])
+    );
+    // The negative control: the same grant, the world flying the UAV there too, commits.
+    let mut out = track_with_one_neighbour(AWAY, AWAY, 0);
+    let reply = out.world.pop().unwrap();
+    assert!(!reply.blocked);
+    assert!(reply.setpoint[0] > 0.1, "the step was committed");
 }
 
 #[test]
@@ -190,7 +224,7 @@ fn each_decision_becomes_a_transition_when_its_reward_arrives() {
     let mut a = ArenaAgent::new(&sh, 0);
     let mut out = Outbox::default();
     let mut decide = |step: u32, episode: u32, ended: bool, reward: f64| {
-        let mut e = event(EventKind::Decide, step + 1, [2.0, 2.0], vec![]);
+        let mut e = event(EventKind::Decide, step + 1, [2.0, 2.0], &[]);
         (e.decision_step, e.episode, e.episode_ended, e.reward) = (step, episode, ended, reward);
         a.on_event(&sh, 0, &e, &mut out);
         act_slot(&mut a, &sh, &mut out);
@@ -222,7 +256,7 @@ fn each_decision_becomes_a_transition_when_its_reward_arrives() {
 
 #[test]
 fn lock_messages_of_another_episode_are_dropped() {
-    let out = track_with_one_neighbour([6.0, 0.0], 7);
+    let out = track_with_one_neighbour(AWAY, AWAY, 7);
     assert!(
         out.world.is_empty(),
         "the stale grant did not complete the attempt"
@@ -269,7 +303,7 @@ fn track_past_a_lost_requester(
     a.neighbour_lost(&sh, 2200, other, &mut out);
     // Past the freeze lease (2000 µs).
     let mut out = Outbox::default();
-    let track = event(EventKind::Track, 2, [0.0, 0.0], vec![other]);
+    let track = event(EventKind::Track, 2, [0.0, 0.0], &[(other, at)]);
     a.on_event(&sh, 5000, &track, &mut out);
     (a, out)
 }
@@ -310,7 +344,7 @@ fn a_lost_neighbour_of_lower_id_or_never_heard_from_still_stalls() {
     let (sh, mut a) = ready_to_track(0, 1);
     let mut out = Outbox::default();
     a.neighbour_lost(&sh, 2200, 1, &mut out);
-    let track = event(EventKind::Track, 2, [0.0, 0.0], vec![1]);
+    let track = event(EventKind::Track, 2, [0.0, 0.0], &[(1, AWAY)]);
     let mut out = Outbox::default();
     a.on_event(&sh, 2300, &track, &mut out);
     stalled(out);
@@ -327,7 +361,7 @@ fn a_lost_neighbour_heard_from_again_is_requested_again() {
         setpoint: [6.0, 0.0],
     });
     a.on_peer(&sh, 2200, 0, &outcome, &mut out);
-    let track = event(EventKind::Track, 2, [0.0, 0.0], vec![0]);
+    let track = event(EventKind::Track, 2, [0.0, 0.0], &[(0, AWAY)]);
     let mut out = Outbox::default();
     a.on_event(&sh, 2300, &track, &mut out);
     let request = &out.peers[&0][0].body;

@@ -37,7 +37,7 @@ impl ArenaAgent {
         let lost = |n: AgentId| self.lost & (1 << n) != 0;
         let hood = self
             .lock
-            .neighbourhood(self.neighbours.iter().copied(), lost, may_bypass);
+            .neighbourhood(self.neighbour_ids(), lost, may_bypass);
         let Ok(hood) = hood else {
             // Fail-safe: no commit without the grant of a lost neighbour this agent may not
             // bypass. Wait for the neighbourhood to change.
@@ -96,7 +96,9 @@ impl ArenaAgent {
     }
 
     /// Algorithm 1 on the frozen grants, with every pending setpoint this agent knows of, and on
-    /// the claims of the lost neighbours it bypasses; records every neighbour that blocked.
+    /// the claims of the lost neighbours it bypasses; each neighbour also where the world flies
+    /// its UAV, if that is elsewhere (a commit of its that has not reached the world). Records
+    /// every neighbour that blocked.
     fn check(&mut self, shared: &Shared, grants: &[(AgentId, Setpoint)]) -> bool {
         let Some(track) = &self.track else {
             return false;
@@ -129,6 +131,14 @@ impl ArenaAgent {
             };
             claims.push((id, claim));
         }
+        let applied: Vec<(AgentId, Claim)> = claims
+            .iter()
+            .filter_map(|(id, claim)| {
+                let at = vec2(self.applied_setpoint(*id)?);
+                (!claim.setpoints().any(|sp| sp == at)).then(|| (*id, Claim::settled(at)))
+            })
+            .collect();
+        claims.extend(applied);
         match decide(
             &shared.sets,
             track.proposed,
