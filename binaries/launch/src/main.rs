@@ -39,6 +39,8 @@ enum Command {
     Certs(commands::certs::Args),
     /// Draw a row of top-down frames of one recorded episode at chosen decision steps (SVG).
     Frames(commands::frames::Args),
+    /// Fly one task at N = 3…20 at one density, through the processes and in one process.
+    Scale(commands::scale::Args),
 }
 
 /// Runs an async command on a multi-threaded runtime (Zenoh needs one).
@@ -67,6 +69,7 @@ fn main() -> ExitCode {
         Command::Audit(args) => commands::audit::run(&args),
         Command::Certs(args) => commands::certs::run(&args),
         Command::Frames(args) => commands::frames::run(&args),
+        Command::Scale(args) => block_on(commands::scale::run(&args)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -229,7 +229,9 @@ impl Arena {
         let n = self.config.agents;
         'agents: for i in 0..n {
             for _ in 0..MAX_SAMPLES {
-                let p = self.config.to_metres(uniform(&mut self.rng));
+                let p = self
+                    .config
+                    .to_metres(uniform(&mut self.rng, self.config.arena_side));
                 if self.setpoints[..i].iter().all(|&q| self.safe_pair(p, q)) {
                     self.setpoints[i] = p;
                     continue 'agents;
@@ -245,7 +247,7 @@ impl Arena {
         let n = self.config.agents;
         let columns = (n as f64).sqrt().ceil() as usize;
         let rows = n.div_ceil(columns);
-        let centre = Vector2::repeat(self.config.arena_scale_m / 2.0);
+        let centre = Vector2::repeat(self.config.arena_side_m() / 2.0);
         let offset = Vector2::new((columns - 1) as f64, (rows - 1) as f64) / 2.0;
         let mut spacing = self.design.inflated_diameter();
         loop {

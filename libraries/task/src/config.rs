@@ -24,6 +24,10 @@ pub struct TaskConfig {
     pub agents: usize,
     /// Length of one normalized unit, m (`L`).
     pub arena_scale_m: f64,
+    /// Side of the arena `[0, s]²` where setpoints start and targets move, normalized (DESIGN
+    /// §3: 1). A larger swarm at the same density has a larger arena
+    /// ([`TaskConfig::at_density_of`]).
+    pub arena_side: f64,
     /// Radio range `r_comm`, normalized: an edge iff distance ≤ this.
     pub radio_range: f64,
     /// Distance a target moves per decision step, normalized.
@@ -130,6 +134,7 @@ impl Default for TaskConfig {
         Self {
             agents: 3,
             arena_scale_m: 20.0,
+            arena_side: 1.0,
             radio_range: 0.20,
             target_speed: 0.02,
             target_pause_steps: 5,
@@ -213,12 +218,18 @@ impl TaskConfig {
             positive(self.arena_scale_m),
             "> 0",
         )?;
-        // The target band (2·r, (N+1)·r] must leave room inside the unit arena.
+        check(
+            "arena_side",
+            self.arena_side,
+            positive(self.arena_side),
+            "> 0",
+        )?;
+        // The target band (2·r, (N+1)·r] must leave room inside the arena.
         check(
             "radio_range",
             self.radio_range,
-            positive(self.radio_range) && 2.0 * self.radio_range < 1.0,
-            "in (0, 0.5)",
+            positive(self.radio_range) && 2.0 * self.radio_range < self.arena_side,
+            "in (0, arena_side / 2)",
         )?;
         check(
             "target_speed",
@@ -289,6 +300,25 @@ impl TaskConfig {
         )
     }
 
+    /// The same task for `agents` agents at this task's density: the arena's area grows with
+    /// the number of agents (its side by `√(agents / N)`), and everything per agent (radio range,
+    /// body, action step, target speed) stays. The T1–T2 band `(2r, (N+1)r]` grows with N, and
+    /// faster than the side: from about N = 10 at the default density its upper end lies beyond
+    /// the arena's diagonal and no longer binds, so a larger swarm has agents to spare.
+    pub fn at_density_of(&self, agents: usize) -> Self {
+        let ratio = agents as f64 / self.agents as f64;
+        Self {
+            agents,
+            arena_side: self.arena_side * ratio.sqrt(),
+            ..self.clone()
+        }
+    }
+
+    /// The arena's side, m.
+    pub fn arena_side_m(&self) -> f64 {
+        self.arena_side * self.arena_scale_m
+    }
+
     /// A normalized position in metres.
     pub fn to_metres(&self, normalized: Vector2<f64>) -> Vector2<f64> {
         normalized * self.arena_scale_m
@@ -345,11 +375,37 @@ mod tests {
     }
 
     #[test]
+    fn a_larger_swarm_at_the_same_density_has_a_larger_arena_and_nothing_else() {
+        let three = TaskConfig::default();
+        let twelve = three.at_density_of(12);
+        assert_eq!(twelve.agents, 12);
+        assert!(
+            (twelve.arena_side - 2.0).abs() < 1e-12,
+            "{}",
+            twelve.arena_side
+        );
+        let density = |t: &TaskConfig| t.agents as f64 / (t.arena_side * t.arena_side);
+        assert!((density(&twelve) - density(&three)).abs() < 1e-12);
+        assert_eq!(
+            TaskConfig {
+                agents: 3,
+                arena_side: 1.0,
+                ..twelve.clone()
+            },
+            three
+        );
+        assert!(twelve.validate().is_ok());
+        assert!((twelve.arena_side_m() - 40.0).abs() < 1e-9);
+    }
+
+    #[test]
     fn out_of_range_fields_name_themselves() {
         for (text, field) in [
             ("agents = 1", "agents"),
             ("agents = 63", "agents"),
             ("radio_range = 0.5", "radio_range"),
+            ("arena_side = 0.0", "arena_side"),
+            ("arena_side = 0.3", "radio_range"),
             ("radio_range = -0.1", "radio_range"),
             ("target_speed = 0.0", "target_speed"),
             ("episode_steps = 0", "episode_steps"),

@@ -103,6 +103,8 @@ pub struct Targets {
     speed: f64,
     pause_steps: usize,
     radio_range: f64,
+    /// The arena's side, normalized: waypoints lie in `[0, side)²`.
+    side: f64,
     band: (f64, f64),
     band_kept: BandKept,
     last_picks: [Option<Pick>; 2],
@@ -122,14 +124,15 @@ impl Targets {
             speed: config.target_speed,
             pause_steps: config.target_pause_steps,
             radio_range: config.radio_range,
+            side: config.arena_side,
             band: config.target_band(),
             band_kept: config.target_band_kept,
             last_picks: [None; 2],
             fallbacks: 0,
         };
         let placed = (0..MAX_SAMPLES).find_map(|_| {
-            let p1 = uniform(rng);
-            let p2 = uniform(rng);
+            let p1 = uniform(rng, targets.side);
+            let p2 = uniform(rng, targets.side);
             (targets.clear_of(agents, p1)
                 && targets.clear_of(agents, p2)
                 && targets.in_band(p1 - p2))
@@ -138,8 +141,10 @@ impl Targets {
         let [p1, p2] = placed.unwrap_or_else(|| {
             targets.fallbacks += 1;
             let (low, high) = targets.band;
-            let half = (low + high.min(1.0)) / 4.0;
-            [Vector2::new(0.5 - half, 0.5), Vector2::new(0.5 + half, 0.5)]
+            let side = targets.side;
+            let half = (low + high.min(side)) / 4.0;
+            let c = side / 2.0;
+            [Vector2::new(c - half, c), Vector2::new(c + half, c)]
         });
         targets.legs = [
             Leg::new(p1, p1, targets.speed),
@@ -206,7 +211,7 @@ impl Targets {
         let here = self.legs[k].waypoint;
         let other = self.legs[1 - k];
         for _ in 0..MAX_SAMPLES {
-            let w = uniform(rng);
+            let w = uniform(rng, self.side);
             if !self.clear_of(agents, w) {
                 continue;
             }
@@ -237,9 +242,9 @@ impl Targets {
     }
 }
 
-/// A point uniform in the unit arena `[0, 1)²`.
-pub(crate) fn uniform<R: Rng + ?Sized>(rng: &mut R) -> Vector2<f64> {
-    Vector2::new(rng.random::<f64>(), rng.random::<f64>())
+/// A point uniform in the arena `[0, side)²`.
+pub(crate) fn uniform<R: Rng + ?Sized>(rng: &mut R, side: f64) -> Vector2<f64> {
+    Vector2::new(rng.random::<f64>(), rng.random::<f64>()) * side
 }
 
 #[cfg(test)]
@@ -249,7 +254,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn random_agents(rng: &mut ChaCha8Rng, n: usize) -> Vec<Vector2<f64>> {
-        (0..n).map(|_| uniform(rng)).collect()
+        (0..n).map(|_| uniform(rng, 1.0)).collect()
     }
 
     /// Runs `episodes` episodes with agents on random walks (agents may leave the arena) and
@@ -267,7 +272,8 @@ mod tests {
                     if *pick == Some(Pick::Sampled) {
                         *picks += 1;
                         let w = targets.waypoints()[k];
-                        assert!((0.0..1.0).contains(&w.x) && (0.0..1.0).contains(&w.y));
+                        let side = 0.0..config.arena_side;
+                        assert!(side.contains(&w.x) && side.contains(&w.y), "{w}");
                         assert!(agents.iter().all(|&a| (a - w).norm() > r), "seed {seed}");
                     }
                 }
@@ -287,7 +293,7 @@ mod tests {
                     (t1 - t2).norm()
                 );
                 for a in &mut agents {
-                    *a += (uniform(&mut rng) - Vector2::new(0.5, 0.5)) * 0.12;
+                    *a += (uniform(&mut rng, 1.0) - Vector2::new(0.5, 0.5)) * 0.12;
                 }
                 targets.advance(&agents, &mut rng);
                 check_picks(&targets, &agents, &mut picks);
@@ -310,6 +316,20 @@ mod tests {
             fallbacks * 1000 <= picks,
             "{fallbacks} fallbacks in {picks} picks"
         );
+    }
+
+    /// The scale runs' tasks: the default's density at 5 to 20 agents, waypoints in the larger
+    /// arena.
+    #[test]
+    fn guarantees_hold_at_the_default_density_up_to_twenty_agents() {
+        for agents in [5, 10, 15, 20] {
+            let config = TaskConfig::default().at_density_of(agents);
+            let (picks, fallbacks) = check_guarantees(&config, 300);
+            assert!(
+                fallbacks * 100 <= picks,
+                "N = {agents}: {fallbacks} fallbacks in {picks} picks"
+            );
+        }
     }
 
     #[test]

@@ -164,7 +164,7 @@ const TARGET_HALF_M: f64 = 0.3;
 pub fn scene_update(view: &View, s: &Snapshot) -> SceneUpdate {
     use line_primitive::Type::{LineList, LineLoop, LineStrip};
     let time = timestamp(s.time_s);
-    let l = view.arena_m;
+    let l = view.side_m;
     let corners = [(0.0, 0.0), (l, 0.0), (l, l), (0.0, l)]
         .map(|(x, y)| point(Vector2::new(x, y), 0.0))
         .to_vec();

@@ -23,8 +23,10 @@ pub struct View {
     pub experiment: String,
     /// UAVs per arena.
     pub agents: usize,
-    /// Side of the arena `[0, 1]²`, m.
+    /// Metres per normalized unit (the task's `arena_scale_m`).
     pub arena_m: f64,
+    /// Side of the arena, m: the border drawn.
+    pub side_m: f64,
     /// Radio range, m.
     pub radio_range_m: f64,
     /// Body radius ρ, m.
@@ -49,6 +51,7 @@ impl View {
             experiment: header.experiment.name.clone(),
             agents: task.agents,
             arena_m: task.arena_scale_m,
+            side_m: task.arena_side_m(),
             radio_range_m: task.radio_range_m(),
             body_radius_m: design.body_radius(),
             ellipse: design.projection_ellipse(),

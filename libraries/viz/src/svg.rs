@@ -29,7 +29,7 @@ const SCALE_BAR_M: f64 = 5.0;
 /// The extent every panel shows, m: `(min, max)` corners.
 fn extent(view: &View, panels: &[Panel]) -> (Vector2<f64>, Vector2<f64>) {
     let mut lo = Vector2::new(0.0, 0.0);
-    let mut hi = Vector2::new(view.arena_m, view.arena_m);
+    let mut hi = Vector2::new(view.side_m, view.side_m);
     let mut take = |p: &Vector2<f64>| {
         lo = lo.inf(p);
         hi = hi.sup(p);
@@ -154,7 +154,7 @@ fn draw_panel(
         r##"<rect x="{:.2}" y="{:.2}" width="{w:.2}" height="{h:.2}" fill="none" stroke="#dddddd"/>"##,
         map.left, map.top
     );
-    let l = view.arena_m;
+    let l = view.side_m;
     let corner = Vector2::new(0.0, l);
     let _ = writeln!(
         svg,

@@ -10,4 +10,5 @@ pub mod grid;
 pub mod model;
 pub mod report;
 pub mod run;
+pub mod scale;
 pub mod train;
