@@ -303,7 +303,7 @@ impl TaskConfig {
     /// The same task for `agents` agents at this task's density: the arena's area grows with
     /// the number of agents (its side by `√(agents / N)`), and everything per agent (radio range,
     /// body, action step, target speed) stays. The T1–T2 band `(2r, (N+1)r]` grows with N, and
-    /// faster than the side: from about N = 10 at the default density its upper end lies beyond
+    /// faster than the side: from N = 15 at the default density its upper end lies beyond
     /// the arena's diagonal and no longer binds, so a larger swarm has agents to spare.
     pub fn at_density_of(&self, agents: usize) -> Self {
         let ratio = agents as f64 / self.agents as f64;
