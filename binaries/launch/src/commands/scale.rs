@@ -137,7 +137,8 @@ fn in_process(experiment: &Experiment, policy: PolicyKind, episodes: usize) -> R
             let seed = evaluation.episode_seed(arena, episode);
             steps += match policy {
                 PolicyKind::Random => runner.run_episode(seed, &mut RandomPolicy::team(seed, n)),
-                _ => runner.run_episode(seed, &mut vec![SlotHeuristic; n]),
+                PolicyKind::Slot => runner.run_episode(seed, &mut vec![SlotHeuristic; n]),
+                other => bail!("the {other:?} policy is not flown in one process here"),
             }
             .decision_steps;
         }
@@ -182,7 +183,6 @@ fn series_by_policy(
     value: impl Fn(&ScaleRow) -> Option<f64>,
 ) -> Vec<Series> {
     let mut names: Vec<&str> = rows.iter().map(|r| r.policy.as_str()).collect();
-    names.dedup();
     names.sort_unstable();
     names.dedup();
     names
