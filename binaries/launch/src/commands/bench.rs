@@ -2,9 +2,10 @@
 //!
 //! - `raw_query_rtt_us`: a Zenoh `get` answered by a queryable in another session, on loopback;
 //! - `update_latency_us`: one setpoint update through the neighbour lock with 4 neighbours, from
-//!   `begin` to the commit (requests out, 4 grants back, Algorithm 1, commit; the release that
-//!   follows is not counted), each neighbour in its own Zenoh session running the real lock state
-//!   machine, codec and bus;
+//!   the safe-tracking step to the commit (the step of a UAV hovering on its setpoint, requests
+//!   out, 4 grants back, Algorithm 1 against the granted setpoints, commit; the release that
+//!   follows is not counted), each neighbour in its own Zenoh session (tasks of this process, not
+//!   processes of their own) running the real lock state machine, codec and bus;
 //! - `decision_steps_per_s`: lockstep decision steps per second through the processes (world and
 //!   N agents spawned as for `swarmbridge run`), N = 3 and N = 10, random policy, filter on;
 //! - `sim_only_steps_per_s`: the same arenas simulated in this process without messaging
@@ -18,6 +19,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
+use nalgebra::Vector2;
 use serde::Serialize;
 use swarmbridge_bus::{Bus, BusConfig, free_loopback_port, free_loopback_udp_port};
 use swarmbridge_experiment::Experiment;
@@ -25,6 +27,7 @@ use swarmbridge_lock::{LockAgent, LockConfig, Output};
 use swarmbridge_protocol::keys::Role;
 use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::swarm::{PeerBatch, PeerBody, PeerItem};
+use swarmbridge_safety::{Claim, SetGeometry, decide, tracking};
 use swarmbridge_sim::ReferenceRunner;
 use swarmbridge_task::policy::RandomPolicy;
 use swarmbridge_trust::{Credentials, Deployment, Identity, config_file};
@@ -259,6 +262,10 @@ async fn update_latency(samples: usize, sessions: &[BusConfig]) -> Result<Percen
         .subscribe::<PeerBatch>(&keys.agent_peer_inbox(0))
         .await?;
     let mut lock = LockAgent::new(0, config, [0.0, 0.0])?;
+    let task = Experiment::default().task;
+    let design = Experiment::default().design()?;
+    let sets = SetGeometry::new(&design, task.filter.pair_test, task.setpoint_z());
+    let mut setpoint = Vector2::zeros();
     let epoch = Instant::now();
     let now = || epoch.elapsed().as_micros() as u64;
     let mut times = Vec::with_capacity(samples);
@@ -271,19 +278,30 @@ async fn update_latency(samples: usize, sessions: &[BusConfig]) -> Result<Percen
                 times.len()
             );
         }
-        let proposed = [((attempts % 2) as f64) * 0.2, 0.0];
+        // To and fro along x, 0.2 m each way.
+        let target = Vector2::new(((attempts % 2) as f64) * 0.2, 0.0);
         let t0 = Instant::now();
+        let hovering = sets.setpoint_state(setpoint);
+        let Some(proposed) = tracking::propose(&sets, &hovering, setpoint, target) else {
+            continue;
+        };
         let mut elapsed = None;
         let outputs = lock
-            .begin(now(), proposed, 1..LOCK_AGENTS)
+            .begin(now(), [proposed.x, proposed.y], 1..LOCK_AGENTS)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         let mut pending = send_outputs(&requester_bus, &keys, 0, outputs).await?;
         let committed = loop {
             if let Some(output) = pending.pop() {
                 match output {
                     // The neighbours sit 10 m apart: Algorithm 1 commits.
-                    Output::Check { .. } => {
-                        let outputs = lock.resolve(now(), true);
+                    Output::Check { grants, .. } => {
+                        let claims: Vec<(AgentId, Claim)> = grants
+                            .iter()
+                            .map(|&(id, sp)| (id, Claim::settled(Vector2::new(sp[0], sp[1]))))
+                            .collect();
+                        let commit = decide(&sets, proposed, claims.iter().map(|(id, c)| (*id, c)))
+                            .is_commit();
+                        let outputs = lock.resolve(now(), commit);
                         // The update is committed when resolve says so; the outcomes that follow
                         // are the release, sent after the clock stops.
                         if outputs
@@ -294,7 +312,10 @@ async fn update_latency(samples: usize, sessions: &[BusConfig]) -> Result<Percen
                         }
                         pending.extend(send_outputs(&requester_bus, &keys, 0, outputs).await?);
                     }
-                    Output::Committed { .. } => break true,
+                    Output::Committed { .. } => {
+                        setpoint = proposed;
+                        break true;
+                    }
                     Output::Aborted { .. } => break false,
                     Output::Send { .. } => {}
                 }
