@@ -152,22 +152,16 @@ fn net(hosts: usize) -> Option<Net> {
 const EPISODES: usize = 6;
 
 fn experiment(scratch: &Scratch, episodes: usize) -> PathBuf {
-    experiment_with(scratch, "slot", episodes, 2, "")
+    experiment_with(scratch, "slot", episodes, 2)
 }
 
-/// The hosts' experiment flying `policy` in `arenas` arenas, `task` appended to its task table.
-fn experiment_with(
-    scratch: &Scratch,
-    policy: &str,
-    episodes: usize,
-    arenas: usize,
-    task: &str,
-) -> PathBuf {
+/// The hosts' experiment flying `policy` in `arenas` arenas.
+fn experiment_with(scratch: &Scratch, policy: &str, episodes: usize, arenas: usize) -> PathBuf {
     scratch.experiment(
         "hosts",
         &format!(
             "name = \"hosts\"\npolicy = \"{policy}\"\n[run]\narenas = {arenas}\nepisodes = {episodes}\n\
-             [task]\nagents = 3\n{task}"
+             [task]\nagents = 3\n"
         ),
     )
 }
@@ -341,10 +335,9 @@ fn a_world_and_an_agent_cut_from_each_other_alone_stay_safe() {
     let scratch = Scratch::new("hosts-partial");
     let endpoint = format!("quic/{}:7447", net.hosts[0].address);
     let certs = certs(&scratch, &["--endpoint", &endpoint, "--lease-ms", "1000"]);
-    // Close quarters (a small arena) and many arenas, so that the cut agent's UAV has
-    // neighbours moving near it and commits are under way whenever a cut begins.
+    // Many arenas, so that commits are under way whenever a cut begins.
     let episodes = 128;
-    let experiment = experiment_with(&scratch, PARTIAL_POLICY, episodes, 64, PARTIAL_TASK);
+    let experiment = experiment_with(&scratch, PARTIAL_POLICY, episodes, 64);
     start_swarm(&mut net, &scratch, &certs, (0, 1), &experiment);
     wait_for_start(&scratch);
     // The world (host 0) and agent 1 (host 2) apart for two leases, then together, over and
@@ -369,8 +362,7 @@ fn a_world_and_an_agent_cut_from_each_other_alone_stay_safe() {
     assert_safe_and_complete(&result, episodes);
 }
 
-/// The policy and task of the partial-partition test.
+/// The policy of the partial-partition test.
 const PARTIAL_POLICY: &str = "random";
-const PARTIAL_TASK: &str = "";
 /// How many times the partial-partition test cuts the world from an agent.
 const PARTIAL_CUTS: usize = 8;
