@@ -41,6 +41,9 @@ enum Command {
     Frames(commands::frames::Args),
     /// Fly one task at N = 3…20 at one density, through the processes and in one process.
     Scale(commands::scale::Args),
+    /// One neighbour of `bench`'s lock measurement, a process `bench` spawns for itself.
+    #[command(hide = true)]
+    BenchNeighbour(commands::bench::NeighbourArgs),
 }
 
 /// Runs an async command on a multi-threaded runtime (Zenoh needs one).
@@ -70,6 +73,7 @@ fn main() -> ExitCode {
         Command::Certs(args) => commands::certs::run(&args),
         Command::Frames(args) => commands::frames::run(&args),
         Command::Scale(args) => block_on(commands::scale::run(&args)),
+        Command::BenchNeighbour(args) => block_on(commands::bench::neighbour(&args)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

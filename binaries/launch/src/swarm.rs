@@ -475,7 +475,9 @@ async fn stopped(stop: &mut watch::Receiver<Option<StopSignal>>) -> StopSignal {
     }
 }
 
-fn spawn_logged(mut cmd: Command, dir: &Path, name: &str) -> Result<Child> {
+/// Spawns `cmd` with its output in `<dir>/<name>.log`, its stdin a pipe (its lifeline, see
+/// `--exit-with-stdin`), killed if dropped.
+pub(crate) fn spawn_logged(mut cmd: Command, dir: &Path, name: &str) -> Result<Child> {
     let log = dir.join(format!("{name}.log"));
     let file =
         std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;

@@ -1,11 +1,14 @@
 //! `swarmbridge bench`: the figures of DESIGN §8, measured in one run.
 //!
-//! - `raw_query_rtt_us`: a Zenoh `get` answered by a queryable in another session, on loopback;
 //! - `update_latency_us`: one setpoint update through the neighbour lock with 4 neighbours, from
 //!   the safe-tracking step to the commit (the step of a UAV hovering on its setpoint, requests
 //!   out, 4 grants back, Algorithm 1 against the granted setpoints, commit; the release that
-//!   follows is not counted), each neighbour in its own Zenoh session (tasks of this process, not
-//!   processes of their own) running the real lock state machine, codec and bus;
+//!   follows is not counted); each neighbour is a process of its own (`swarmbridge
+//!   bench-neighbour`, spawned by the bench) running the real lock state machine, codec and bus;
+//!   `grants_latency_us` is the part of it until the last grant is in;
+//! - `raw_query_rtt_us`: a Zenoh `get` from the requester's session answered by a queryable in
+//!   neighbour 1's process, on loopback over plain TCP: the same processes and the same run as
+//!   the update it is the reference for;
 //! - `decision_steps_per_s`: lockstep decision steps per second through the processes (world and
 //!   N agents spawned as for `swarmbridge run`), N = 3 and N = 10, random policy, filter on;
 //! - `sim_only_steps_per_s`: the same arenas simulated in this process without messaging
@@ -15,26 +18,27 @@
 //! access control on every link, and again over plain TCP (`insecure`): the price of the
 //! security, in one run.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use nalgebra::Vector2;
 use serde::Serialize;
-use swarmbridge_bus::{Bus, BusConfig, free_loopback_port, free_loopback_udp_port};
+use swarmbridge_bus::{Bus, BusConfig, ProcessArgs, free_loopback_port, free_loopback_udp_port};
 use swarmbridge_experiment::Experiment;
 use swarmbridge_lock::{LockAgent, LockConfig, Output};
-use swarmbridge_protocol::keys::Role;
+use swarmbridge_protocol::keys::{Keys, Role};
 use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::swarm::{PeerBatch, PeerBody, PeerItem};
 use swarmbridge_safety::{Claim, SetGeometry, decide, tracking};
 use swarmbridge_sim::ReferenceRunner;
 use swarmbridge_task::policy::RandomPolicy;
 use swarmbridge_trust::{Credentials, Deployment, Identity, config_file};
+use tokio::process::{Child, Command};
 use zenoh::query::ConsolidationMode;
 
 use crate::runs::run_swarm;
-use crate::swarm::{Security, SwarmSpec};
+use crate::swarm::{Security, SwarmSpec, spawn_logged};
 
 /// Arguments of `swarmbridge bench`.
 #[derive(Debug, clap::Args)]
@@ -77,6 +81,8 @@ pub struct BySize {
 pub struct Insecure {
     /// See [`BenchReport::update_latency_us`].
     pub update_latency_us: Percentiles,
+    /// See [`BenchReport::grants_latency_us`].
+    pub grants_latency_us: Percentiles,
     /// See [`BenchReport::decision_steps_per_s`].
     pub decision_steps_per_s: BySize,
 }
@@ -84,10 +90,12 @@ pub struct Insecure {
 /// Everything `bench` measures.
 #[derive(Debug, Serialize)]
 pub struct BenchReport {
-    /// Raw Zenoh query round trip, plain TCP.
+    /// Raw Zenoh query round trip, plain TCP, between the update's requester and neighbour 1.
     pub raw_query_rtt_us: Percentiles,
     /// Setpoint update through the lock protocol, 4 neighbours, mutual TLS and access control.
     pub update_latency_us: Percentiles,
+    /// The part of the update until the last of the 4 grants is in.
+    pub grants_latency_us: Percentiles,
     /// Through the processes, mutual TLS and access control.
     pub decision_steps_per_s: BySize,
     /// The update and the lockstep over plain TCP.
@@ -109,42 +117,24 @@ fn percentiles(mut samples: Vec<f64>) -> Percentiles {
     }
 }
 
-async fn session_pair_config() -> Result<(BusConfig, BusConfig)> {
-    let port = free_loopback_port()?;
-    let seed = BusConfig {
-        listen: Some(vec![format!("tcp/127.0.0.1:{port}")]),
-        ..BusConfig::default()
-    };
-    let join = BusConfig {
-        connect: Some(vec![format!("tcp/127.0.0.1:{port}")]),
-        ..BusConfig::default()
-    };
-    Ok((seed, join))
+/// The key of neighbour `id`'s raw round-trip queryable in the bench run `run`.
+fn rtt_key(run: &str, id: AgentId) -> String {
+    format!("bench/rtt/{run}/{id}")
 }
 
-/// Raw Zenoh: `get` on one session, a queryable replying on another.
-async fn raw_query_rtt(samples: usize) -> Result<Percentiles> {
-    let (seed, join) = session_pair_config().await?;
-    let server = Bus::open(&seed).await?;
-    let client = Bus::open(&join).await?;
-    let _queryable = server
-        .session()
-        .declare_queryable("bench/rtt")
-        .callback(|query| {
-            let key = query.key_expr().clone();
-            // Answer from the callback thread: no task hop, as a tight server would.
-            let _ = zenoh::Wait::wait(query.reply(key, vec![0u8; 16]));
-        })
-        .await
-        .map_err(|e| anyhow::anyhow!("declaring the queryable: {e}"))?;
+/// Raw Zenoh: `get` from `client` to the queryable of neighbour 1's process.
+async fn raw_query_rtt(client: &Bus, run: &str, samples: usize) -> Result<Percentiles> {
+    let key = rtt_key(run, 1);
     let mut times = Vec::with_capacity(samples);
     let mut warm = 0;
+    let mut unanswered = 0;
     while times.len() < samples {
         let t0 = Instant::now();
         let replies = client
             .session()
-            .get("bench/rtt")
+            .get(&key)
             .consolidation(ConsolidationMode::None)
+            .timeout(Duration::from_secs(1))
             .await
             .map_err(|e| anyhow::anyhow!("get: {e}"))?;
         let mut got = false;
@@ -158,42 +148,74 @@ async fn raw_query_rtt(samples: usize) -> Result<Percentiles> {
             } else {
                 times.push(t0.elapsed().as_secs_f64() * 1e6);
             }
-        }
-    }
-    client.close().await.ok();
-    server.close().await.ok();
-    Ok(percentiles(times))
-}
-
-/// One neighbour: a lock state machine answering over its own session.
-async fn neighbour(
-    bus: Bus,
-    keys: swarmbridge_protocol::keys::Keys,
-    id: AgentId,
-    config: LockConfig,
-) -> Result<()> {
-    let mut lock = LockAgent::new(id, config, [f64::from(id) * 10.0, 0.0])?;
-    let mut inbox = bus
-        .subscribe::<PeerBatch>(&keys.agent_peer_inbox(id))
-        .await?;
-    let epoch = Instant::now();
-    while let Some((key, batch)) = inbox.recv().await {
-        let Some(from) = swarmbridge_protocol::keys::Keys::trailing_agent(&key) else {
-            continue;
-        };
-        for item in batch.items {
-            if let PeerBody::Lock(message) = item.body {
-                let outputs = lock.handle(epoch.elapsed().as_micros() as u64, from, message);
-                send_outputs(&bus, &keys, id, outputs).await?;
+        } else {
+            unanswered += 1;
+            if unanswered > 50 {
+                bail!("neighbour 1 does not answer the raw round trip on {key}");
             }
         }
     }
-    Ok(())
+    Ok(percentiles(times))
+}
+
+/// Arguments of `swarmbridge bench-neighbour`, a process the bench spawns for itself.
+#[derive(Debug, clap::Args)]
+pub struct NeighbourArgs {
+    /// This neighbour's agent id, 1..5.
+    #[arg(long)]
+    id: AgentId,
+    #[command(flatten)]
+    process: ProcessArgs,
+}
+
+/// The lock leases of the bench's requester and neighbours: long enough that no update of the
+/// bench times out on a loaded machine.
+const BENCH_LOCK: LockConfig = LockConfig {
+    grant_validity_us: 200_000,
+    freeze_lease_us: 300_000,
+};
+
+/// One neighbour of the lock benchmark, a process of its own: the lock state machine answering
+/// over its session, and a queryable for the raw round trip, until stdin closes.
+pub async fn neighbour(args: &NeighbourArgs) -> Result<()> {
+    let id = args.id;
+    let run = args.process.run.clone();
+    swarmbridge_bus::serve(&args.process, |bus, keys| async move {
+        let mut lock = LockAgent::new(id, BENCH_LOCK, [f64::from(id) * 10.0, 0.0])?;
+        let mut inbox = bus
+            .subscribe::<PeerBatch>(&keys.agent_peer_inbox(id))
+            .await?;
+        // Answered from Zenoh's callback thread: no task hop, as a tight server would.
+        let _queryable = bus
+            .session()
+            .declare_queryable(rtt_key(&run, id))
+            .callback(|query| {
+                let key = query.key_expr().clone();
+                let _ = zenoh::Wait::wait(query.reply(key, vec![0u8; 16]));
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring the queryable: {e}"))?;
+        let _token = bus.token(&keys.alive_agent(id)).await?;
+        let epoch = Instant::now();
+        while let Some((key, batch)) = inbox.recv().await {
+            let Some(from) = Keys::trailing_agent(&key) else {
+                continue;
+            };
+            for item in batch.items {
+                if let PeerBody::Lock(message) = item.body {
+                    let outputs = lock.handle(epoch.elapsed().as_micros() as u64, from, message);
+                    send_outputs(&bus, &keys, id, outputs).await?;
+                }
+            }
+        }
+        Ok(())
+    })
+    .await
 }
 
 async fn send_outputs(
     bus: &Bus,
-    keys: &swarmbridge_protocol::keys::Keys,
+    keys: &Keys,
     from: AgentId,
     outputs: Vec<Output>,
 ) -> Result<Vec<Output>> {
@@ -220,48 +242,105 @@ async fn send_outputs(
 /// Agents of the lock benchmark: the requester and its 4 neighbours.
 const LOCK_AGENTS: u16 = 5;
 
-/// The sessions of the lock benchmark, the requester's (agent 0, the seed) first: plain TCP, or
-/// as a swarm has them (credentials of its own in `dir`, mutual TLS, access control).
-async fn lock_sessions(security: &Security, dir: &std::path::Path) -> Result<Vec<BusConfig>> {
-    if *security == Security::Insecure {
-        let (seed, join) = session_pair_config().await?;
-        let mut configs = vec![seed];
-        configs.extend((1..LOCK_AGENTS).map(|_| join.clone()));
-        return Ok(configs);
-    }
-    let agents = usize::from(LOCK_AGENTS);
-    let dir = dir.join("lock-credentials");
-    let credentials = Credentials::generate(&dir, &Identity::all(agents), &[])?;
-    let deployment = Deployment::loopback(
-        Identity::Role(Role::Agent(0)),
-        free_loopback_udp_port()?,
-        1000,
-    );
-    let configs = dir.join("zenoh");
-    deployment.write_all(&credentials, agents, &configs)?;
-    Ok((0..LOCK_AGENTS)
-        .map(|i| BusConfig::from_file(config_file(&configs, Identity::Role(Role::Agent(i)))))
-        .collect())
+/// The processes of the lock benchmark: the requester (agent 0, the seed) is this process's
+/// session, its 4 neighbours processes of their own, joined over plain TCP or as a swarm is
+/// (credentials of its own in `dir`, mutual TLS, access control).
+struct LockSwarm {
+    run: String,
+    keys: Keys,
+    requester: Bus,
+    /// Held for their stdin: a neighbour leaves when its pipe closes.
+    _neighbours: Vec<Child>,
 }
 
-/// Setpoint updates through the lock with 4 neighbours, over `sessions` ([`lock_sessions`]).
-async fn update_latency(samples: usize, sessions: &[BusConfig]) -> Result<Percentiles> {
-    let keys = swarmbridge_protocol::keys::Keys::new(&format!("bench{}", std::process::id()))?;
-    let config = LockConfig {
-        grant_validity_us: 200_000,
-        freeze_lease_us: 300_000,
+impl LockSwarm {
+    async fn spawn(security: &Security, dir: &Path) -> Result<Self> {
+        let run = format!("bench{}x{}", std::process::id(), link_slug(security));
+        let keys = Keys::new(&run)?;
+        let (requester, joins): (BusConfig, Vec<Vec<String>>) = if *security == Security::Insecure {
+            let port = free_loopback_port()?;
+            let seed = format!("tcp/127.0.0.1:{port}");
+            let join = vec!["--connect".to_owned(), seed.clone()];
+            (
+                BusConfig {
+                    listen: Some(vec![seed]),
+                    ..BusConfig::default()
+                },
+                (1..LOCK_AGENTS).map(|_| join.clone()).collect(),
+            )
+        } else {
+            let agents = usize::from(LOCK_AGENTS);
+            let dir = dir.join("lock-credentials");
+            let credentials = Credentials::generate(&dir, &Identity::all(agents), &[])?;
+            let deployment = Deployment::loopback(
+                Identity::Role(Role::Agent(0)),
+                free_loopback_udp_port()?,
+                1000,
+            );
+            let configs = dir.join("zenoh");
+            deployment.write_all(&credentials, agents, &configs)?;
+            let file = |i| config_file(&configs, Identity::Role(Role::Agent(i)));
+            (
+                BusConfig::from_file(file(0)),
+                (1..LOCK_AGENTS)
+                    .map(|i| vec!["--zenoh-config".to_owned(), file(i).display().to_string()])
+                    .collect(),
+            )
+        };
+        let requester = Bus::open(&requester)
+            .await
+            .context("opening the requester's Zenoh session")?;
+        let mut alive = requester.watch(&keys.alive_agents()).await?;
+        let exe = std::env::current_exe().context("locating the swarmbridge executable")?;
+        let mut neighbours = Vec::new();
+        for (id, join) in (1..LOCK_AGENTS).zip(joins) {
+            let mut cmd = Command::new(&exe);
+            cmd.args(["bench-neighbour", "--id", &id.to_string(), "--run", &run])
+                .arg("--exit-with-stdin")
+                .args(join);
+            let name = format!("neighbour{id}-{}", link_slug(security));
+            neighbours.push(spawn_logged(cmd, dir, &name)?);
+        }
+        let mut ready = std::collections::BTreeSet::new();
+        let deadline = tokio::time::Instant::now() + NEIGHBOURS_READY;
+        while ready.len() < neighbours.len() {
+            match tokio::time::timeout_at(deadline, alive.recv()).await {
+                Ok(Some((key, true))) => {
+                    ready.extend(Keys::trailing_agent(&key));
+                }
+                Ok(Some(_)) => {}
+                Ok(None) | Err(_) => bail!(
+                    "{} of the bench's {} neighbours came up within {NEIGHBOURS_READY:?} (logs in {})",
+                    ready.len(),
+                    neighbours.len(),
+                    dir.display()
+                ),
+            }
+        }
+        Ok(Self {
+            run,
+            keys,
+            requester,
+            _neighbours: neighbours,
+        })
     }
-    .validate()?;
-    let requester_bus = Bus::open(&sessions[0]).await?;
-    let mut tasks = Vec::new();
-    for (id, session) in (1..LOCK_AGENTS).zip(&sessions[1..]) {
-        let bus = Bus::open(session).await?;
-        tasks.push(tokio::spawn(neighbour(bus, keys.clone(), id, config)));
+
+    async fn close(self) {
+        self.requester.close().await.ok();
     }
+}
+
+/// How long the bench waits for its neighbour processes to join.
+const NEIGHBOURS_READY: Duration = Duration::from_secs(30);
+
+/// Setpoint updates of agent 0 through the lock with its 4 neighbours, and how long of each
+/// the grants took.
+async fn update_latency(samples: usize, swarm: &LockSwarm) -> Result<(Percentiles, Percentiles)> {
+    let (keys, requester_bus) = (&swarm.keys, &swarm.requester);
     let mut inbox = requester_bus
         .subscribe::<PeerBatch>(&keys.agent_peer_inbox(0))
         .await?;
-    let mut lock = LockAgent::new(0, config, [0.0, 0.0])?;
+    let mut lock = LockAgent::new(0, BENCH_LOCK, [0.0, 0.0])?;
     let task = Experiment::default().task;
     let design = Experiment::default().design()?;
     let sets = SetGeometry::new(&design, task.filter.pair_test, task.setpoint_z());
@@ -269,6 +348,7 @@ async fn update_latency(samples: usize, sessions: &[BusConfig]) -> Result<Percen
     let epoch = Instant::now();
     let now = || epoch.elapsed().as_micros() as u64;
     let mut times = Vec::with_capacity(samples);
+    let mut grants_times = Vec::with_capacity(samples);
     let mut attempts = 0usize;
     while times.len() < samples {
         attempts += 1;
@@ -285,16 +365,17 @@ async fn update_latency(samples: usize, sessions: &[BusConfig]) -> Result<Percen
         let Some(proposed) = tracking::propose(&sets, &hovering, setpoint, target) else {
             continue;
         };
-        let mut elapsed = None;
+        let (mut elapsed, mut granted) = (None, None);
         let outputs = lock
             .begin(now(), [proposed.x, proposed.y], 1..LOCK_AGENTS)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
-        let mut pending = send_outputs(&requester_bus, &keys, 0, outputs).await?;
+        let mut pending = send_outputs(requester_bus, keys, 0, outputs).await?;
         let committed = loop {
             if let Some(output) = pending.pop() {
                 match output {
                     // The neighbours sit 10 m apart: Algorithm 1 commits.
                     Output::Check { grants, .. } => {
+                        granted = Some(t0.elapsed());
                         let claims: Vec<(AgentId, Claim)> = grants
                             .iter()
                             .map(|&(id, sp)| (id, Claim::settled(Vector2::new(sp[0], sp[1]))))
@@ -310,7 +391,7 @@ async fn update_latency(samples: usize, sessions: &[BusConfig]) -> Result<Percen
                         {
                             elapsed = Some(t0.elapsed());
                         }
-                        pending.extend(send_outputs(&requester_bus, &keys, 0, outputs).await?);
+                        pending.extend(send_outputs(requester_bus, keys, 0, outputs).await?);
                     }
                     Output::Committed { .. } => {
                         setpoint = proposed;
@@ -324,34 +405,31 @@ async fn update_latency(samples: usize, sessions: &[BusConfig]) -> Result<Percen
             let deadline = Duration::from_millis(500);
             let Ok(Some((key, batch))) = tokio::time::timeout(deadline, inbox.recv()).await else {
                 let outputs = lock.tick(now() + 1_000_000);
-                pending.extend(send_outputs(&requester_bus, &keys, 0, outputs).await?);
+                pending.extend(send_outputs(requester_bus, keys, 0, outputs).await?);
                 if pending.is_empty() {
                     break false;
                 }
                 continue;
             };
-            let Some(from) = swarmbridge_protocol::keys::Keys::trailing_agent(&key) else {
+            let Some(from) = Keys::trailing_agent(&key) else {
                 continue;
             };
             for item in batch.items {
                 if let PeerBody::Lock(message) = item.body {
                     let outputs = lock.handle(now(), from, message);
-                    pending.extend(send_outputs(&requester_bus, &keys, 0, outputs).await?);
+                    pending.extend(send_outputs(requester_bus, keys, 0, outputs).await?);
                 }
             }
         };
         // The first updates race the subscriptions' declarations.
-        if let (true, Some(elapsed)) = (committed, elapsed)
+        if let (true, Some(elapsed), Some(granted)) = (committed, elapsed, granted)
             && attempts > 200
         {
             times.push(elapsed.as_secs_f64() * 1e6);
+            grants_times.push(granted.as_secs_f64() * 1e6);
         }
     }
-    for t in tasks {
-        t.abort();
-    }
-    requester_bus.close().await.ok();
-    Ok(percentiles(times))
+    Ok((percentiles(times), percentiles(grants_times)))
 }
 
 fn experiment(agents: usize, arenas: usize, episodes: usize) -> Experiment {
@@ -383,7 +461,7 @@ fn sim_only(experiment: &Experiment) -> Result<f64> {
 
 async fn through_processes(
     experiment: &Experiment,
-    dir: &std::path::Path,
+    dir: &Path,
     security: &Security,
 ) -> Result<f64> {
     let file = dir.join(format!("{}.toml", experiment.name));
@@ -405,6 +483,14 @@ async fn through_processes(
     Ok(summary.decision_steps_per_s)
 }
 
+/// A short name of the links, for run names and log files.
+fn link_slug(security: &Security) -> &'static str {
+    match security {
+        Security::Insecure => "tcp",
+        Security::Fresh | Security::Credentials(_) => "mtls",
+    }
+}
+
 fn link_name(security: &Security) -> &'static str {
     match security {
         Security::Insecure => "plain TCP",
@@ -419,20 +505,28 @@ pub async fn run(args: &Args) -> Result<()> {
     }
     let dir = std::env::temp_dir().join(format!("swarmbridge-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
-    eprintln!("raw Zenoh query round trip ({} samples)…", args.samples);
-    let raw_query_rtt_us = raw_query_rtt(args.samples).await?;
     // Secured (as a swarm runs by default) first, then plain TCP.
     let securities = [Security::Fresh, Security::Insecure];
     let mut update = Vec::new();
+    let mut raw = None;
     for security in &securities {
+        let swarm = LockSwarm::spawn(security, &dir).await?;
+        if *security == Security::Insecure {
+            eprintln!(
+                "raw Zenoh query round trip to neighbour 1, plain TCP ({} samples)…",
+                args.samples
+            );
+            raw = Some(raw_query_rtt(&swarm.requester, &swarm.run, args.samples).await?);
+        }
         eprintln!(
-            "setpoint update through the lock, 4 neighbours, {} ({} samples)…",
+            "setpoint update through the lock, 4 neighbour processes, {} ({} samples)…",
             link_name(security),
             args.samples
         );
-        let sessions = lock_sessions(security, &dir).await?;
-        update.push(update_latency(args.samples, &sessions).await?);
+        update.push(update_latency(args.samples, &swarm).await?);
+        swarm.close().await;
     }
+    let raw_query_rtt_us = raw.context("no plain-TCP pass measured the raw round trip")?;
     let mut through = [[0.0; 2]; 2];
     let mut local = [0.0; 2];
     for (k, n) in [3usize, 10].into_iter().enumerate() {
@@ -455,10 +549,12 @@ pub async fn run(args: &Args) -> Result<()> {
     };
     let report = BenchReport {
         raw_query_rtt_us,
-        update_latency_us: update[0],
+        update_latency_us: update[0].0,
+        grants_latency_us: update[0].1,
         decision_steps_per_s: by_size(through[0]),
         insecure: Insecure {
-            update_latency_us: update[1],
+            update_latency_us: update[1].0,
+            grants_latency_us: update[1].1,
             decision_steps_per_s: by_size(through[1]),
         },
         sim_only_steps_per_s: BySize {
@@ -473,24 +569,27 @@ pub async fn run(args: &Args) -> Result<()> {
         "raw query RTT (TCP) p50 {:.1} µs p99 {:.1} µs",
         raw.p50, raw.p99
     );
-    for (name, update, through) in [
+    for (name, update, grants, through) in [
         (
             "mTLS",
             report.update_latency_us,
+            report.grants_latency_us,
             report.decision_steps_per_s,
         ),
         (
             "TCP",
             report.insecure.update_latency_us,
+            report.insecure.grants_latency_us,
             report.insecure.decision_steps_per_s,
         ),
     ] {
         println!(
-            "{name:>4}: update p50 {:.1} µs ({:.2}× raw) p99 {:.1} µs | decision steps/s through \
-             processes N=3 {:.0}, N=10 {:.0}",
+            "{name:>4}: update p50 {:.1} µs ({:.2}× raw) p99 {:.1} µs, grants in at p50 {:.1} µs | \
+             decision steps/s through processes N=3 {:.0}, N=10 {:.0}",
             update.p50,
             update.p50 / raw.p50,
             update.p99,
+            grants.p50,
             through.n3,
             through.n10
         );
