@@ -5,7 +5,8 @@
 //!   out, 4 grants back, Algorithm 1 against the granted setpoints, commit; the release that
 //!   follows is not counted); each neighbour is a process of its own (`swarmbridge
 //!   bench-neighbour`, spawned by the bench) running the real lock state machine, codec and bus;
-//!   `grants_latency_us` is the part of it until the last grant is in;
+//!   `first_grant_us` and `grants_latency_us` are the parts of it until the first and the last
+//!   grant are in;
 //! - `raw_query_rtt_us`: a Zenoh `get` from the requester's session answered by a queryable in
 //!   neighbour 1's process, on loopback over plain TCP: the same processes and the same run as
 //!   the update it is the reference for;
@@ -28,7 +29,7 @@ use swarmbridge_bus::{Bus, BusConfig, ProcessArgs, free_loopback_port, free_loop
 use swarmbridge_experiment::Experiment;
 use swarmbridge_lock::{LockAgent, LockConfig, Output};
 use swarmbridge_protocol::keys::{Keys, Role};
-use swarmbridge_protocol::lock::AgentId;
+use swarmbridge_protocol::lock::{AgentId, LockMessage};
 use swarmbridge_protocol::swarm::{PeerBatch, PeerBody, PeerItem};
 use swarmbridge_safety::{Claim, SetGeometry, decide, tracking};
 use swarmbridge_sim::ReferenceRunner;
@@ -76,13 +77,24 @@ pub struct BySize {
     pub n10: f64,
 }
 
+/// One setpoint update through the lock protocol with 4 neighbour processes, and where its
+/// time goes.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Update {
+    /// From the safe-tracking step to the commit.
+    pub update_latency_us: Percentiles,
+    /// Until the first of the 4 grants is in: one request out and its answer back.
+    pub first_grant_us: Percentiles,
+    /// Until the last grant is in; Algorithm 1 and the commit take the rest.
+    pub grants_latency_us: Percentiles,
+}
+
 /// The figures that depend on how links are secured, over plain TCP.
 #[derive(Debug, Serialize)]
 pub struct Insecure {
-    /// See [`BenchReport::update_latency_us`].
-    pub update_latency_us: Percentiles,
-    /// See [`BenchReport::grants_latency_us`].
-    pub grants_latency_us: Percentiles,
+    /// See [`BenchReport::update`].
+    #[serde(flatten)]
+    pub update: Update,
     /// See [`BenchReport::decision_steps_per_s`].
     pub decision_steps_per_s: BySize,
 }
@@ -93,9 +105,8 @@ pub struct BenchReport {
     /// Raw Zenoh query round trip, plain TCP, between the update's requester and neighbour 1.
     pub raw_query_rtt_us: Percentiles,
     /// Setpoint update through the lock protocol, 4 neighbours, mutual TLS and access control.
-    pub update_latency_us: Percentiles,
-    /// The part of the update until the last of the 4 grants is in.
-    pub grants_latency_us: Percentiles,
+    #[serde(flatten)]
+    pub update: Update,
     /// Through the processes, mutual TLS and access control.
     pub decision_steps_per_s: BySize,
     /// The update and the lockstep over plain TCP.
@@ -333,9 +344,8 @@ impl LockSwarm {
 /// How long the bench waits for its neighbour processes to join.
 const NEIGHBOURS_READY: Duration = Duration::from_secs(30);
 
-/// Setpoint updates of agent 0 through the lock with its 4 neighbours, and how long of each
-/// the grants took.
-async fn update_latency(samples: usize, swarm: &LockSwarm) -> Result<(Percentiles, Percentiles)> {
+/// Setpoint updates of agent 0 through the lock with its 4 neighbours.
+async fn update_latency(samples: usize, swarm: &LockSwarm) -> Result<Update> {
     let (keys, requester_bus) = (&swarm.keys, &swarm.requester);
     let mut inbox = requester_bus
         .subscribe::<PeerBatch>(&keys.agent_peer_inbox(0))
@@ -348,6 +358,7 @@ async fn update_latency(samples: usize, swarm: &LockSwarm) -> Result<(Percentile
     let epoch = Instant::now();
     let now = || epoch.elapsed().as_micros() as u64;
     let mut times = Vec::with_capacity(samples);
+    let mut first_grants = Vec::with_capacity(samples);
     let mut grants_times = Vec::with_capacity(samples);
     let mut attempts = 0usize;
     while times.len() < samples {
@@ -365,7 +376,7 @@ async fn update_latency(samples: usize, swarm: &LockSwarm) -> Result<(Percentile
         let Some(proposed) = tracking::propose(&sets, &hovering, setpoint, target) else {
             continue;
         };
-        let (mut elapsed, mut granted) = (None, None);
+        let (mut elapsed, mut first, mut granted) = (None, None, None);
         let outputs = lock
             .begin(now(), [proposed.x, proposed.y], 1..LOCK_AGENTS)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -416,20 +427,29 @@ async fn update_latency(samples: usize, swarm: &LockSwarm) -> Result<(Percentile
             };
             for item in batch.items {
                 if let PeerBody::Lock(message) = item.body {
+                    if matches!(message, LockMessage::Grant { .. }) {
+                        first.get_or_insert_with(|| t0.elapsed());
+                    }
                     let outputs = lock.handle(now(), from, message);
                     pending.extend(send_outputs(requester_bus, keys, 0, outputs).await?);
                 }
             }
         };
         // The first updates race the subscriptions' declarations.
-        if let (true, Some(elapsed), Some(granted)) = (committed, elapsed, granted)
+        if let (true, Some(elapsed), Some(first), Some(granted)) =
+            (committed, elapsed, first, granted)
             && attempts > 200
         {
             times.push(elapsed.as_secs_f64() * 1e6);
+            first_grants.push(first.as_secs_f64() * 1e6);
             grants_times.push(granted.as_secs_f64() * 1e6);
         }
     }
-    Ok((percentiles(times), percentiles(grants_times)))
+    Ok(Update {
+        update_latency_us: percentiles(times),
+        first_grant_us: percentiles(first_grants),
+        grants_latency_us: percentiles(grants_times),
+    })
 }
 
 fn experiment(agents: usize, arenas: usize, episodes: usize) -> Experiment {
@@ -549,12 +569,10 @@ pub async fn run(args: &Args) -> Result<()> {
     };
     let report = BenchReport {
         raw_query_rtt_us,
-        update_latency_us: update[0].0,
-        grants_latency_us: update[0].1,
+        update: update[0],
         decision_steps_per_s: by_size(through[0]),
         insecure: Insecure {
-            update_latency_us: update[1].0,
-            grants_latency_us: update[1].1,
+            update: update[1],
             decision_steps_per_s: by_size(through[1]),
         },
         sim_only_steps_per_s: BySize {
@@ -569,27 +587,23 @@ pub async fn run(args: &Args) -> Result<()> {
         "raw query RTT (TCP) p50 {:.1} µs p99 {:.1} µs",
         raw.p50, raw.p99
     );
-    for (name, update, grants, through) in [
-        (
-            "mTLS",
-            report.update_latency_us,
-            report.grants_latency_us,
-            report.decision_steps_per_s,
-        ),
+    for (name, update, through) in [
+        ("mTLS", report.update, report.decision_steps_per_s),
         (
             "TCP",
-            report.insecure.update_latency_us,
-            report.insecure.grants_latency_us,
+            report.insecure.update,
             report.insecure.decision_steps_per_s,
         ),
     ] {
+        let u = update.update_latency_us;
         println!(
-            "{name:>4}: update p50 {:.1} µs ({:.2}× raw) p99 {:.1} µs, grants in at p50 {:.1} µs | \
-             decision steps/s through processes N=3 {:.0}, N=10 {:.0}",
-            update.p50,
-            update.p50 / raw.p50,
-            update.p99,
-            grants.p50,
+            "{name:>4}: update p50 {:.1} µs ({:.2}× raw) p99 {:.1} µs; first grant in at p50 \
+             {:.1} µs, the last at {:.1} µs | decision steps/s through processes N=3 {:.0}, N=10 {:.0}",
+            u.p50,
+            u.p50 / raw.p50,
+            u.p99,
+            update.first_grant_us.p50,
+            update.grants_latency_us.p50,
             through.n3,
             through.n10
         );
