@@ -215,18 +215,19 @@ fn short_training_learns(name: &str, learning: &str) -> (Scratch, std::path::Pat
 /// The setting is approach-a's with the slot heuristic's demonstrations (DQfD with DART noise, as
 /// `data/experiments/approach-a-demo.toml`), small enough for the test command: from rewards
 /// alone approach-a needs some 200k environment steps to bridge at all here (docs/RESULTS.md),
-/// while the large-margin loss on demonstrations shapes the greedy choice within a few thousand
-/// gradient steps. The untrained network is the same run with a learning rate of 1e-12 (0 is not
-/// a valid rate): every gradient step is computed and applied, but Adam moves a weight by at most
-/// about the rate per step, far below a float32 weight's resolution (~1e-8 at 0.1), so the final
-/// checkpoint holds the initial weights (the same seed) and the two runs differ in nothing but the
-/// size of the weight updates. The same assertion with both at 1e-12 cannot hold: that is the
-/// gradient step disabled.
+/// and even with demonstrations the full task's greedy policy takes off only after 100k. So the
+/// arena is smaller (side 0.6: the agents start nearer the line between the targets, and a policy
+/// part-way to the heuristic's already bridges some steps), and the learner replays its 6,000
+/// environment steps after the first 2,000 twice over (a gradient step every half environment
+/// step: 12,000 of them). The untrained network is the same experiment stopped at `learning_starts`,
+/// before its first gradient step: its checkpoint holds the initial weights of the same seed.
+/// The same training at a learning rate of 1e-12 (every gradient step taken, each too small to
+/// change a float32 weight) bridges nothing, and the assertion fails: that is the gradient step
+/// disabled (checked, docs/RESULTS.md).
 #[test]
-#[ignore = "does not hold yet: 6,000 steps leave the greedy policy at 0.5-0.75 % (docs/RESULTS.md, Tests of the learning)"]
 fn a_short_training_makes_the_greedy_policy_bridge() {
-    let trained = greedy_coverage_after("learns", 1e-3);
-    let untrained = greedy_coverage_after("learns-untrained", 1e-12);
+    let untrained = greedy_coverage_after("learns-untrained", LEARNS_STARTS);
+    let trained = greedy_coverage_after("learns", 8_000);
     eprintln!("greedy coverage: trained {trained:.2} %, untrained {untrained:.2} %");
     assert!(
         trained > untrained + 5.0,
@@ -234,21 +235,25 @@ fn a_short_training_makes_the_greedy_policy_bridge() {
     );
 }
 
-/// Greedy evaluation coverage (%, 16 episodes) after a short training at `learning_rate`.
-fn greedy_coverage_after(name: &str, learning_rate: f64) -> f64 {
+/// Environment steps before the first gradient step of [`greedy_coverage_after`]'s trainings.
+const LEARNS_STARTS: u64 = 2_000;
+
+/// Greedy evaluation coverage (%, 32 episodes) after a seeded training of `env_steps`.
+fn greedy_coverage_after(name: &str, env_steps: u64) -> f64 {
     let scratch = Scratch::new(name);
     let toml = format!(
         "name = \"e2e-learns\"\npolicy = \"learned\"\n[run]\narenas = 8\nseed = 5\n\
-         [learning]\nenv_steps = 6000\nlearning_starts = 400\nbatch_size = 16\nburn_in = 2\n\
-         train_steps = 8\nn_step = 2\ngamma = 0.9\nenv_steps_per_gradient_step = 2.0\n\
-         target_update = 100\nweights_every = 20\ncheckpoint_every = 1000\n\
-         replay_capacity = 20000\nepsilon_start = 0.5\nepsilon_end = 0.05\n\
-         learning_rate = {learning_rate}\nseed = 11\ndemonstration_episodes = 0.5\n\
+         [task]\narena_side = 0.6\n\
+         [learning]\nenv_steps = {env_steps}\nlearning_starts = {LEARNS_STARTS}\nbatch_size = 16\n\
+         burn_in = 2\ntrain_steps = 8\nn_step = 2\ngamma = 0.9\n\
+         env_steps_per_gradient_step = 0.5\ntarget_update = 200\nweights_every = 20\n\
+         checkpoint_every = 1000\nreplay_capacity = 20000\nepsilon_start = 0.5\n\
+         epsilon_end = 0.05\nlearning_rate = 1e-3\nseed = 11\ndemonstration_episodes = 0.5\n\
          demonstration_noise = 0.3\nlarge_margin_weight = 1.0\n"
     );
     let file = scratch.experiment("e", &toml);
     let run = scratch.0.join("run");
-    succeeded(train(&file, &run, "16").stdout(Stdio::piped()));
+    succeeded(train(&file, &run, "32").stdout(Stdio::piped()));
     let eval: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(RunDir::new(&run).eval_summary()).unwrap())
             .unwrap();
