@@ -314,7 +314,10 @@ async fn an_insider_speaking_as_another_identity_is_refused() {
         Some(&swarm_credentials),
     )
     .await;
-    assert!(run.finished, "the forged shutdown did not stop the swarm");
+    assert!(
+        run.finished,
+        "the swarm did not finish: the forged shutdown stopped it, or it failed"
+    );
     assert_eq!(run.episodes.len(), 8, "every episode finished");
     assert_eq!(
         violations(&run.episodes),

@@ -136,21 +136,13 @@ pub fn describe(experiment: &Experiment) -> String {
     )
 }
 
-/// The world's result file in a launched swarm's log directory.
-const WORLD_RESULT: &str = "world-result.json";
-
 /// Runs a swarm to completion and returns its summary.
 ///
-/// The summary is the world's own result file, read once the world has exited cleanly: the bus
-/// only carries progress. A message put just before a process exits can be lost with its links
-/// (a QUIC connection closed with data still unsent), and the world's last report is exactly
-/// such a message, so a run's record must not depend on it.
+/// The summary is the world's own result file ([`Swarm::world_result`]), read once the world
+/// has exited cleanly: the bus only carries progress.
 pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<RunSummary> {
-    let result = spec.log_dir.join(WORLD_RESULT);
-    let mut spec = spec.clone();
-    spec.world_args
-        .extend(["--json".to_owned(), result.display().to_string()]);
-    let mut swarm = Swarm::spawn(&spec).await?;
+    let mut swarm = Swarm::spawn(spec).await?;
+    let result = swarm.world_result();
     let bar = if quiet {
         ProgressBar::hidden()
     } else {

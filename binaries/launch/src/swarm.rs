@@ -13,6 +13,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use swarmbridge_bus::{Bus, BusConfig, free_loopback_port, free_loopback_udp_port};
+use swarmbridge_dashboard::RunSummary;
 use swarmbridge_protocol::keys::{Keys, Role};
 use swarmbridge_protocol::lock::AgentId;
 use swarmbridge_protocol::swarm::{Control, EpisodeReport, Report};
@@ -115,7 +116,14 @@ pub struct Swarm {
     _lifelines: Vec<ChildStdin>,
     /// Where the children's logs are.
     pub log_dir: PathBuf,
+    /// The world's `Done` has been returned by [`Swarm::next`] (from the bus or its result file).
+    done_seen: bool,
+    /// An event [`Swarm::next`] returns before waiting for another.
+    pending: Option<SwarmEvent>,
 }
+
+/// The world's result file in a launched swarm's log directory ([`Swarm::world_result`]).
+const WORLD_RESULT: &str = "world-result.json";
 
 /// The learner's name among the children.
 pub const LEARNER: &str = "learner";
@@ -126,7 +134,8 @@ pub const WORLD: &str = "world";
 pub enum SwarmEvent {
     /// Episodes finished.
     Episodes(Vec<EpisodeReport>),
-    /// The world reports every episode done.
+    /// The world reports every episode done: its last report over the bus, or, when that was
+    /// lost, its result file once it exited cleanly.
     Done {
         /// Its measured rate.
         decision_steps_per_s: f64,
@@ -266,6 +275,7 @@ impl Swarm {
         if let Some(n) = spec.episodes {
             world.args(["--episodes", &n.to_string()]);
         }
+        world.arg("--json").arg(spec.log_dir.join(WORLD_RESULT));
         world.args(&spec.world_args);
         children.push((WORLD.to_owned(), spawn_logged(world, &spec.log_dir, WORLD)?));
         for i in 0..spec.agents {
@@ -314,21 +324,39 @@ impl Swarm {
             stop,
             _lifelines: lifelines,
             log_dir: spec.log_dir.clone(),
+            done_seen: false,
+            pending: None,
         })
+    }
+
+    /// The world's result file: its summary of the run, written before it exits cleanly. A
+    /// message put just before a process exits can be lost with its links (a QUIC connection
+    /// closed with data still unsent), and the world's last report is exactly such a message, so
+    /// a run's record is this file, not the bus.
+    pub fn world_result(&self) -> PathBuf {
+        self.log_dir.join(WORLD_RESULT)
     }
 
     /// The next event; an error if the launcher was sent SIGINT or SIGTERM (the caller then
     /// shuts the swarm down, as after any error).
     /// Once every child has exited (and each exit was an event), only reports and signals
     /// remain: the world's last reports can arrive after the last exit is seen.
+    ///
+    /// `Done` comes once: from the bus, or, if the world exited cleanly before its last report
+    /// arrived, from [`Swarm::world_result`] just before that exit's event.
     pub async fn next(&mut self) -> Result<SwarmEvent> {
+        if let Some(event) = self.pending.take() {
+            return Ok(event);
+        }
         loop {
             tokio::select! {
                 signal = stopped(&mut self.stop) => bail!("{signal}; stopping the swarm"),
-                report = self.reports.recv() => return match report {
-                    Some((_, Report::Episodes(list))) => Ok(SwarmEvent::Episodes(list)),
+                report = self.reports.recv() => match report {
+                    Some((_, Report::Episodes(list))) => return Ok(SwarmEvent::Episodes(list)),
                     Some((_, Report::Done { decision_steps_per_s, refused })) => {
-                        Ok(SwarmEvent::Done { decision_steps_per_s, refused })
+                        if !std::mem::replace(&mut self.done_seen, true) {
+                            return Ok(SwarmEvent::Done { decision_steps_per_s, refused });
+                        }
                     }
                     None => bail!("the launcher's Zenoh session closed"),
                 },
@@ -338,10 +366,45 @@ impl Swarm {
                             Ok(s) => (describe(s), s.success()),
                             Err(e) => (format!("could not be waited for: {e}"), false),
                         };
-                        return Ok(SwarmEvent::Exited { name, how, success });
+                        let exited = SwarmEvent::Exited { name, how, success };
+                        if let Some(done) = self.done_from_result(&exited) {
+                            self.pending = Some(exited);
+                            return Ok(done);
+                        }
+                        return Ok(exited);
                     }
                     None => self.children_gone = true,
                 },
+            }
+        }
+    }
+
+    /// `Done` from the world's result file, if `exited` is the world's clean exit and no `Done`
+    /// came over the bus.
+    fn done_from_result(&mut self, exited: &SwarmEvent) -> Option<SwarmEvent> {
+        let SwarmEvent::Exited {
+            name,
+            success: true,
+            ..
+        } = exited
+        else {
+            return None;
+        };
+        if name != WORLD || self.done_seen {
+            return None;
+        }
+        match RunSummary::read_json(&self.world_result()) {
+            Ok(summary) => {
+                self.done_seen = true;
+                tracing::debug!("the world's last report was lost; its result file stands in");
+                Some(SwarmEvent::Done {
+                    decision_steps_per_s: summary.decision_steps_per_s,
+                    refused: summary.refused_messages,
+                })
+            }
+            Err(error) => {
+                tracing::warn!(%error, "the world exited cleanly without a readable result file");
+                None
             }
         }
     }
