@@ -6,7 +6,7 @@
 //!   follows is not counted); each neighbour is a process of its own (`swarmbridge
 //!   bench-neighbour`, spawned by the bench) running the real lock state machine, codec and bus;
 //!   `first_grant_us` and `grants_latency_us` are the parts of it until the first and the last
-//!   grant are in, `one_neighbour_update_us` the same update locking neighbour 1 only;
+//!   grant are in;
 //! - `raw_query_rtt_us`: a Zenoh `get` from the requester's session answered by a queryable in
 //!   neighbour 1's process, on loopback over plain TCP: the same processes and the same run as
 //!   the update it is the reference for;
@@ -87,9 +87,6 @@ pub struct Update {
     pub first_grant_us: Percentiles,
     /// Until the last grant is in; Algorithm 1 and the commit take the rest.
     pub grants_latency_us: Percentiles,
-    /// The same update locking neighbour 1 only: the lock's path for one request, without the
-    /// other three neighbour processes competing for the cores.
-    pub one_neighbour_update_us: Percentiles,
 }
 
 /// The figures that depend on how links are secured, over plain TCP.
@@ -347,18 +344,8 @@ impl LockSwarm {
 /// How long the bench waits for its neighbour processes to join.
 const NEIGHBOURS_READY: Duration = Duration::from_secs(30);
 
-/// Setpoint updates of agent 0 through the lock with its 4 neighbours, and with neighbour 1 only.
+/// Setpoint updates of agent 0 through the lock with its 4 neighbours.
 async fn update_latency(samples: usize, swarm: &LockSwarm) -> Result<Update> {
-    let all = updates(samples, swarm, LOCK_AGENTS).await?;
-    let one = updates(samples, swarm, 2).await?;
-    Ok(Update {
-        one_neighbour_update_us: one.update_latency_us,
-        ..all
-    })
-}
-
-/// Setpoint updates of agent 0 locking neighbours `1..end`.
-async fn updates(samples: usize, swarm: &LockSwarm, end: AgentId) -> Result<Update> {
     let (keys, requester_bus) = (&swarm.keys, &swarm.requester);
     let mut inbox = requester_bus
         .subscribe::<PeerBatch>(&keys.agent_peer_inbox(0))
@@ -391,7 +378,7 @@ async fn updates(samples: usize, swarm: &LockSwarm, end: AgentId) -> Result<Upda
         };
         let (mut elapsed, mut first, mut granted) = (None, None, None);
         let outputs = lock
-            .begin(now(), [proposed.x, proposed.y], 1..end)
+            .begin(now(), [proposed.x, proposed.y], 1..LOCK_AGENTS)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         let mut pending = send_outputs(requester_bus, keys, 0, outputs).await?;
         let committed = loop {
@@ -458,12 +445,10 @@ async fn updates(samples: usize, swarm: &LockSwarm, end: AgentId) -> Result<Upda
             grants_times.push(granted.as_secs_f64() * 1e6);
         }
     }
-    let times = percentiles(times);
     Ok(Update {
-        update_latency_us: times,
+        update_latency_us: percentiles(times),
         first_grant_us: percentiles(first_grants),
         grants_latency_us: percentiles(grants_times),
-        one_neighbour_update_us: times,
     })
 }
 
@@ -611,18 +596,14 @@ pub async fn run(args: &Args) -> Result<()> {
         ),
     ] {
         let u = update.update_latency_us;
-        let one = update.one_neighbour_update_us;
         println!(
             "{name:>4}: update p50 {:.1} µs ({:.2}× raw) p99 {:.1} µs; first grant in at p50 \
-             {:.1} µs, the last at {:.1} µs; one neighbour p50 {:.1} µs ({:.2}× raw) | decision \
-             steps/s through processes N=3 {:.0}, N=10 {:.0}",
+             {:.1} µs, the last at {:.1} µs | decision steps/s through processes N=3 {:.0}, N=10 {:.0}",
             u.p50,
             u.p50 / raw.p50,
             u.p99,
             update.first_grant_us.p50,
             update.grants_latency_us.p50,
-            one.p50,
-            one.p50 / raw.p50,
             through.n3,
             through.n10
         );
