@@ -209,6 +209,54 @@ fn short_training_learns(name: &str, learning: &str) -> (Scratch, std::path::Pat
     (scratch, run)
 }
 
+/// A curriculum through the processes: the world widens the arena a level at a time as the
+/// policy's own episodes fill each level's window, the learner logs every own episode's side,
+/// and the state a resume would continue from is in the run directory. With `advance_at_pct = 0`
+/// every full window advances; the negative control (100 %, which random agents never reach)
+/// stays on the first level throughout.
+#[test]
+fn a_curriculum_widens_the_arena_as_the_own_episodes_fill_its_windows() {
+    let sides = |name: &str, advance_at_pct: f64| {
+        let scratch = Scratch::new(name);
+        let curriculum = format!(
+            "[learning.curriculum]\nstart_side = 0.6\nlevels = 2\nadvance_at_pct = {advance_at_pct:.1}\n\
+             window = 4\n"
+        );
+        let file = scratch.experiment("e", &experiment_with(3_000, 200, &curriculum));
+        let run = scratch.0.join("run");
+        succeeded(&mut train(&file, &run, "0"));
+        let sides: Vec<f64> = scalars(&run, "episode/arena_side")
+            .into_iter()
+            .map(|x| x.1)
+            .collect();
+        let state = std::fs::read_to_string(RunDir::new(&run).curriculum()).ok();
+        let world_log = std::fs::read_to_string(run.join("logs/world.log")).unwrap_or_default();
+        (scratch, sides, state, world_log)
+    };
+    let (_scratch, widened, state, world_log) = sides("curriculum", 0.0);
+    // 4 arenas end their 100-step episodes together, 7 rounds in 3,000 environment steps: the
+    // first round (0.6) fills level 0's window; the second began before the change and is not
+    // counted; the third (0.8) fills level 1's; the fourth is 0.8's too; the rest fly 1.0.
+    let count = |side: f64| widened.iter().filter(|&&s| (s - side).abs() < 1e-9).count();
+    assert_eq!((count(0.6), count(0.8)), (8, 8), "{widened:?}");
+    assert!(count(1.0) >= 4, "{widened:?}");
+    assert!(widened.windows(2).all(|w| w[0] <= w[1]), "{widened:?}");
+    assert_eq!(
+        state.as_deref().map(str::trim),
+        Some("level = 2\nepisodes = 8\nreached_at = [4, 8]"),
+        "{world_log}"
+    );
+    assert!(
+        world_log.contains("curriculum: the next level"),
+        "{world_log}"
+    );
+
+    let (_scratch, stayed, state, _) = sides("curriculum-control", 100.0);
+    assert!(stayed.len() >= 20, "{stayed:?}");
+    assert!(stayed.iter().all(|&s| (s - 0.6).abs() < 1e-9), "{stayed:?}");
+    assert_eq!(state, None, "no level reached, nothing saved");
+}
+
 /// Learning learns: a short seeded training makes the greedy policy bridge more than the
 /// untrained network does, through the processes.
 ///
@@ -222,8 +270,8 @@ fn short_training_learns(name: &str, learning: &str) -> (Scratch, std::path::Pat
 /// step: 12,000 of them). The untrained network is the same experiment stopped at `learning_starts`,
 /// before its first gradient step: its checkpoint holds the initial weights of the same seed.
 /// The same training at a learning rate of 1e-12 (every gradient step taken, each too small to
-/// change a float32 weight) bridges nothing, and the assertion fails: that is the gradient step
-/// disabled (checked, docs/RESULTS.md).
+/// change a float32 weight) bridged 0.12 %, as the untrained network, and the assertion fails:
+/// that is the gradient step disabled (checked, docs/RESULTS.md).
 #[test]
 #[ignore = "holds in 5 of the 6 runs seen, not in all: 0.34 % against 0.12 % once in scripts/test.sh beside a training (docs/RESULTS.md, Tests of the learning)"]
 fn a_short_training_makes_the_greedy_policy_bridge() {

@@ -79,7 +79,7 @@ pub async fn train(run_dir: &RunDir, lease_ms: u64, security: Security) -> Resul
     let design = experiment.design()?;
     design.check_assumption1(experiment.task.radio_range_m())?;
     let state = checkpoint::load_state(&run_dir.checkpoint()).ok();
-    let (done_before, world_args) = match &state {
+    let (done_before, mut world_args) = match &state {
         // The session the learner is about to start is one past the checkpoint's: its world
         // meets new episodes.
         Some(state) => (
@@ -91,6 +91,10 @@ pub async fn train(run_dir: &RunDir, lease_ms: u64, security: Security) -> Resul
         ),
         None => (0, Vec::new()),
     };
+    if experiment.learning.curriculum.enabled() {
+        world_args.push("--curriculum".to_owned());
+        world_args.push(run_dir.curriculum().display().to_string());
+    }
     let total = experiment.learning.env_steps;
     eprintln!(
         "training {} for {total} environment steps{}; run directory {}",

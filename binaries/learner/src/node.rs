@@ -150,6 +150,7 @@ pub async fn run(
         .with_context(|| format!("creating {}", run_dir.root().display()))?;
     let mut session = session::open(experiment, &checkpoint_dir, resume)?;
     let demonstrations = experiment.demonstrations();
+    let curriculum = experiment.learning.curriculum.enabled();
     let mut dashboard = Dashboard::create(run_dir.metrics(), run_dir.tensorboard())
         .context("opening the dashboard logs")?;
 
@@ -205,8 +206,13 @@ pub async fn run(
         }
         let mut world_done = false;
         while let Some((_, report)) = reports.try_recv() {
-            world_done |=
-                record_report(&report, &demonstrations, &mut dashboard, &mut session.state);
+            world_done |= record_report(
+                &report,
+                &demonstrations,
+                curriculum,
+                &mut dashboard,
+                &mut session.state,
+            );
         }
         if world_done {
             break "the world finished every episode";
@@ -304,7 +310,7 @@ pub async fn run(
                 None => break "the Zenoh session closed",
             },
             report = reports.recv() => match report {
-                Some((_, report)) => if record_report(&report, &demonstrations, &mut dashboard, &mut session.state) {
+                Some((_, report)) => if record_report(&report, &demonstrations, curriculum, &mut dashboard, &mut session.state) {
                     break "the world finished every episode";
                 },
                 None => break "the Zenoh session closed",
@@ -368,11 +374,12 @@ fn take_batch(
     }
 }
 
-/// Logs finished episodes, a demonstration's under `demonstration/*`; true when the world
-/// reports every episode done.
+/// Logs finished episodes, a demonstration's under `demonstration/*` (and with `curriculum` the
+/// arena's side of the policy's own); true when the world reports every episode done.
 fn record_report(
     report: &Report,
     demonstrations: &Demonstrations,
+    curriculum: bool,
     dashboard: &mut Dashboard,
     state: &mut CheckpointState,
 ) -> bool {
@@ -381,7 +388,15 @@ fn record_report(
             for e in list {
                 state.episodes += 1;
                 let step = state.env_steps;
-                let names = if demonstrations.includes(usize::from(e.arena), e.episode) {
+                let demonstrated = demonstrations.includes(usize::from(e.arena), e.episode);
+                if curriculum
+                    && !demonstrated
+                    && let Err(error) =
+                        dashboard.scalar(tags::EPISODE_ARENA_SIDE, step, e.arena_side)
+                {
+                    tracing::warn!(%error, "dashboard write failed");
+                }
+                let names = if demonstrated {
                     [
                         tags::DEMONSTRATION_RETURN,
                         tags::DEMONSTRATION_COVERAGE,

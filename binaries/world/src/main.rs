@@ -38,6 +38,11 @@ struct Args {
     /// `swarmbridge run --json`): a swarm started by hand has its result without a launcher.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
+    /// A training's curriculum state (`<run>/curriculum.toml`): read at start, written at
+    /// every new level. Without it, or without `[learning.curriculum]`, the task's side
+    /// throughout.
+    #[arg(long, value_name = "FILE")]
+    curriculum: Option<PathBuf>,
     /// Serve every arena live over Foxglove's WebSocket protocol at this address (e.g.
     /// 127.0.0.1:8765; port 0 picks a free one, logged at start).
     #[arg(long, value_name = "ADDR")]
@@ -75,6 +80,7 @@ async fn main() -> Result<()> {
             &experiment,
             record.as_ref(),
             args.json.as_deref(),
+            args.curriculum.as_deref(),
         )
         .await
     })

@@ -7,11 +7,13 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use swarmbridge_bus::Bus;
 use swarmbridge_dashboard::RunSummary;
-use swarmbridge_experiment::{Clock, Experiment};
+use swarmbridge_experiment::{Clock, Curriculum, CurriculumState, Demonstrations, Experiment};
 use swarmbridge_protocol::keys::Keys;
 use swarmbridge_protocol::learning::{Pace, Progress};
 use swarmbridge_protocol::lock::AgentId;
-use swarmbridge_protocol::swarm::{AgentToWorld, ArenaEvent, Control, Report, WorldToAgent};
+use swarmbridge_protocol::swarm::{
+    AgentToWorld, ArenaEvent, Control, EpisodeReport, Report, WorldToAgent,
+};
 use swarmbridge_sim::recording::Header;
 use swarmbridge_task::arena::Arena;
 use swarmbridge_uav::Design;
@@ -29,12 +31,15 @@ const PROGRESS_REPEAT: Duration = Duration::from_millis(500);
 
 /// Runs an experiment's arenas to completion over the bus, recording them if asked, and writes
 /// the summary of every episode to `result` (the fields of `swarmbridge run --json`) if given.
+/// With `curriculum` (a training's state file) and a curriculum in the experiment, the arenas'
+/// side follows it.
 pub async fn run(
     bus: &Bus,
     keys: &Keys,
     experiment: &Experiment,
     record: Option<&RecordTo>,
     result: Option<&Path>,
+    curriculum: Option<&Path>,
 ) -> Result<()> {
     let n = experiment.task.agents;
     let model = experiment.model_config()?;
@@ -49,6 +54,25 @@ pub async fn run(
         }
         runners.push(runner);
     }
+    let mut curriculum = match curriculum {
+        Some(path) if experiment.learning.curriculum.enabled() => {
+            let c = Curriculum::new(
+                experiment.learning.curriculum.clone(),
+                experiment.task.arena_side,
+                CurriculumState::load(path)?,
+            );
+            tracing::info!(level = c.state().level, side = c.side(), "curriculum");
+            for r in &mut runners {
+                r.set_side(c.side())?;
+            }
+            Some(Follow {
+                curriculum: c,
+                path,
+                demonstrations: experiment.demonstrations(),
+            })
+        }
+        _ => None,
+    };
     let mut recorder = match record {
         Some(to) => {
             Some(Recorder::create(to, &Header::new(experiment, model, &design, to.every)).await?)
@@ -127,6 +151,9 @@ pub async fn run(
         }
         send_events(bus, keys, &mut events, &mut liveness, now_us()).await?;
         if !reports.is_empty() {
+            if let Some(f) = &mut curriculum {
+                f.follow(&reports, &mut runners)?;
+            }
             if result.is_some() {
                 finished.extend_from_slice(&reports);
             }
@@ -272,6 +299,43 @@ pub async fn run(
     )
     .await?;
     Ok(())
+}
+
+/// A training's curriculum and where its state is kept.
+struct Follow<'a> {
+    curriculum: Curriculum,
+    path: &'a Path,
+    demonstrations: Demonstrations,
+}
+
+impl Follow<'_> {
+    /// Counts the policy's own finished episodes; at a new level, saves it and sets every
+    /// arena's side for its next episode.
+    fn follow(&mut self, reports: &[EpisodeReport], runners: &mut [ArenaRunner]) -> Result<()> {
+        let mut advanced = false;
+        for r in reports {
+            if !self
+                .demonstrations
+                .includes(usize::from(r.arena), r.episode)
+            {
+                advanced |= self.curriculum.record(r.arena_side, r.coverage);
+            }
+        }
+        if advanced {
+            let (state, side) = (self.curriculum.state(), self.curriculum.side());
+            tracing::info!(
+                level = state.level,
+                side,
+                own_episodes = state.episodes,
+                "curriculum: the next level"
+            );
+            state.save(self.path)?;
+            for r in runners {
+                r.set_side(side)?;
+            }
+        }
+        Ok(())
+    }
 }
 
 async fn sleep_until(at: Option<Instant>) {

@@ -125,6 +125,11 @@ impl ArenaRunner {
         self.emit_decide(out);
     }
 
+    /// Sets the arena's side from its next episode on (a training curriculum's level).
+    pub fn set_side(&mut self, side: f64) -> Result<(), swarmbridge_task::TaskError> {
+        self.episode.arena_mut().set_side(side)
+    }
+
     /// Keeps a frame of the arena at this rate from now on, for [`Self::take_frames`].
     pub fn record(&mut self, every: RecordEvery) {
         self.record = Some(every);
@@ -354,6 +359,7 @@ impl ArenaRunner {
             min_distance_m: m.min_distance_m,
             episode_return: m.team_return,
             decision_steps: m.decision_steps as u32,
+            arena_side: self.episode.arena().config().arena_side,
         }
     }
 

@@ -10,6 +10,9 @@ pub const EPISODE_COVERAGE: &str = "episode/coverage";
 pub const EPISODE_INTERVENTIONS: &str = "episode/interventions";
 /// Audit incidences of an episode (0 while the safety filter works).
 pub const EPISODE_SAFETY_VIOLATIONS: &str = "episode/safety_violations";
+/// The arena's side of one of the policy's own episodes, in a training with a curriculum (its
+/// level; `learning.curriculum`).
+pub const EPISODE_ARENA_SIDE: &str = "episode/arena_side";
 /// [`EPISODE_RETURN`] of a demonstration episode (flown by the demonstrator,
 /// `learning.demonstration_episodes`), kept apart so that `episode/*` is the policy's own.
 pub const DEMONSTRATION_RETURN: &str = "demonstration/return";
@@ -46,11 +49,12 @@ pub const TRANSITIONS_DROPPED: &str = "transitions/dropped";
 pub const TRANSITIONS_DEMONSTRATED: &str = "transitions/demonstrated";
 
 /// Every tag, for code that checks or lists them.
-pub const ALL: [&str; 20] = [
+pub const ALL: [&str; 21] = [
     EPISODE_RETURN,
     EPISODE_COVERAGE,
     EPISODE_INTERVENTIONS,
     EPISODE_SAFETY_VIOLATIONS,
+    EPISODE_ARENA_SIDE,
     DEMONSTRATION_RETURN,
     DEMONSTRATION_COVERAGE,
     DEMONSTRATION_INTERVENTIONS,

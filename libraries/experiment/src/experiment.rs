@@ -287,6 +287,35 @@ impl Experiment {
         self.learning
             .validate()
             .map_err(|(name, value, bound)| out(name, value, bound))?;
+        let curriculum = &self.learning.curriculum;
+        if curriculum.enabled() {
+            // The task's own check of a side: room for the target band.
+            let start = TaskConfig {
+                arena_side: curriculum.start_side,
+                ..self.task.clone()
+            };
+            if curriculum.start_side >= self.task.arena_side || start.validate().is_err() {
+                return Err(out(
+                    "learning.curriculum.start_side",
+                    curriculum.start_side.to_string(),
+                    "in (2 · task.radio_range, task.arena_side)",
+                ));
+            }
+            if curriculum.levels == 0 || curriculum.window == 0 {
+                return Err(out(
+                    "learning.curriculum.levels",
+                    format!("{} (window {})", curriculum.levels, curriculum.window),
+                    "≥ 1, with window ≥ 1",
+                ));
+            }
+            if !(0.0..=100.0).contains(&curriculum.advance_at_pct) {
+                return Err(out(
+                    "learning.curriculum.advance_at_pct",
+                    curriculum.advance_at_pct.to_string(),
+                    "in [0, 100]",
+                ));
+            }
+        }
         if self.lock.grant_validity_ms == 0
             || self.lock.freeze_lease_ms <= self.lock.grant_validity_ms
         {
@@ -366,6 +395,25 @@ mod tests {
         }
     }
 
+    /// A curriculum must start on a side with room for the target band, below the task's.
+    #[test]
+    fn a_curriculum_is_checked_against_the_task() {
+        let mut e = Experiment::default();
+        e.learning.curriculum.start_side = 0.6;
+        e.validate().unwrap();
+        for bad in [0.3, 1.0, 1.5] {
+            e.learning.curriculum.start_side = bad;
+            let error = e.validate().unwrap_err().to_string();
+            assert!(error.contains("start_side"), "{bad}: {error}");
+        }
+        e.learning.curriculum.start_side = 0.6;
+        e.learning.curriculum.advance_at_pct = 101.0;
+        assert!(e.validate().is_err());
+        e.learning.curriculum.advance_at_pct = 50.0;
+        e.learning.curriculum.window = 0;
+        assert!(e.validate().is_err());
+    }
+
     #[test]
     fn seeds_are_distinct() {
         let e = Experiment::default();
@@ -433,6 +481,7 @@ mod shipped {
             names,
             [
                 "approach-a",
+                "approach-a-curriculum",
                 "approach-a-demo",
                 "approach-a-node",
                 "approach-a-node-demo",

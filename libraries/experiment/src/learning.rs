@@ -5,6 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::curriculum::CurriculumConfig;
 use crate::demonstrations::Demonstrations;
 
 /// Training hyperparameters. An environment step is one decision step of one arena (all `N`
@@ -100,6 +101,9 @@ pub struct LearningConfig {
     pub eval_seed: u64,
     /// Seed of the network's initialisation and of the replay's sampling.
     pub seed: u64,
+    /// The arena's side widening with the policy's own coverage (`[learning.curriculum]`; off
+    /// by default).
+    pub curriculum: CurriculumConfig,
 }
 
 impl Default for LearningConfig {
@@ -136,6 +140,7 @@ impl Default for LearningConfig {
             eval_epsilon: 0.0,
             eval_seed: 0xE7A1_u64 << 32,
             seed: 0,
+            curriculum: CurriculumConfig::default(),
         }
     }
 }

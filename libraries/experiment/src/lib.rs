@@ -5,6 +5,7 @@
 //!
 //! Pure configuration and arithmetic: it reads and writes TOML files, nothing else.
 
+pub mod curriculum;
 pub mod demonstrations;
 pub mod experiment;
 pub mod learning;
@@ -12,6 +13,7 @@ pub mod run_dir;
 pub mod schedule;
 mod seed;
 
+pub use curriculum::{Curriculum, CurriculumConfig, CurriculumError, CurriculumState};
 pub use demonstrations::Demonstrations;
 pub use experiment::{
     Clock, Experiment, ExperimentError, LockTimes, PolicyKind, RunConfig, SESSION_EPISODES,

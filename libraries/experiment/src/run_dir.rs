@@ -6,6 +6,7 @@
 //! <run>/metrics.jsonl     every scalar as JSON lines
 //! <run>/tensorboard/      the same scalars as TensorBoard event files
 //! <run>/logs/             one log file per process; logs/eval/ for the evaluation's
+//! <run>/curriculum.toml  where a curriculum stands (swarmbridge_experiment::curriculum)
 //! <run>/train.json        the training's summary, written at its end
 //! <run>/eval.json         the evaluation that follows (as `swarmbridge eval --json`)
 //! ```
@@ -59,6 +60,11 @@ impl RunDir {
     /// The evaluation's processes' logs.
     pub fn eval_logs(&self) -> PathBuf {
         self.logs().join("eval")
+    }
+
+    /// Where the training's curriculum stands.
+    pub fn curriculum(&self) -> PathBuf {
+        self.root.join("curriculum.toml")
     }
 
     /// The training's summary.

@@ -200,6 +200,9 @@ pub struct EpisodeReport {
     pub episode_return: f64,
     /// Decision steps simulated.
     pub decision_steps: u32,
+    /// The arena's side in this episode, normalized: the task's, or a training curriculum's
+    /// level.
+    pub arena_side: f64,
 }
 
 /// World → launcher.

@@ -67,6 +67,9 @@ pub struct Arena {
     /// Normalized positions of every entity (agents from their states, then T1, T2), kept current.
     entities: Vec<Vector2<f64>>,
     placement_fallbacks: usize,
+    /// The side the next [`Arena::reset`] takes ([`Arena::set_side`]): the config always
+    /// describes the episode in flight.
+    next_side: Option<f64>,
 }
 
 impl Arena {
@@ -108,6 +111,7 @@ impl Arena {
             rng,
             entities: vec![Vector2::zeros(); config.entities()],
             placement_fallbacks: 0,
+            next_side: None,
             config,
             design,
         };
@@ -120,6 +124,9 @@ impl Arena {
     /// setpoint with its target point there, targets placed, decision step 0. Deterministic in
     /// `seed`.
     pub fn reset(&mut self, seed: u64) {
+        if let Some(side) = self.next_side.take() {
+            self.config.arena_side = side;
+        }
         self.rng = ChaCha8Rng::seed_from_u64(seed);
         self.place_setpoints();
         for i in 0..self.config.agents {
@@ -133,6 +140,19 @@ impl Arena {
         self.targets = Targets::place(&self.config, agents, &mut self.rng);
         self.update_target_positions();
         self.decision_step = 0;
+    }
+
+    /// Sets the arena's side for the episodes from the next [`Self::reset`] on (a training
+    /// curriculum's level); the rest of the task stays. Refused where the task's validation
+    /// would refuse it.
+    pub fn set_side(&mut self, side: f64) -> Result<(), TaskError> {
+        TaskConfig {
+            arena_side: side,
+            ..self.config.clone()
+        }
+        .validate()?;
+        self.next_side = Some(side);
+        Ok(())
     }
 
     /// Commits agent `agent`'s setpoint, m. The caller has run the filter (or chose not to).
@@ -343,6 +363,43 @@ mod tests {
         assert_eq!(a.targets().positions(), b.targets().positions());
         b.reset(43);
         assert_ne!(a.setpoints(), b.setpoints());
+    }
+
+    /// A smaller side holds the next episode's setpoints and targets inside it (a curriculum's
+    /// first level); a side without room for the target band is refused and changes nothing.
+    #[test]
+    fn a_new_side_holds_the_next_episodes() {
+        let mut arena = Arena::new(TaskConfig::default(), design()).unwrap();
+        let inside = |arena: &Arena, side: f64| {
+            let side_m = side * arena.config().arena_scale_m;
+            let points = arena.setpoints().iter().copied();
+            let targets = arena
+                .targets()
+                .positions()
+                .map(|t| arena.config().to_metres(t));
+            points
+                .chain(targets)
+                .all(|p| p.iter().all(|&x| (-1e-9..=side_m + 1e-9).contains(&x)))
+        };
+        let escaped = (0..50).any(|seed| {
+            arena.reset(seed);
+            !inside(&arena, 0.6)
+        });
+        assert!(
+            escaped,
+            "the control: on the task's side some episode leaves 0.6"
+        );
+        arena.set_side(0.6).unwrap();
+        assert!(
+            (arena.config().arena_side - 1.0).abs() < 1e-12,
+            "the episode in flight keeps its side"
+        );
+        for seed in 0..50 {
+            arena.reset(seed);
+            assert!(inside(&arena, 0.6), "seed {seed}");
+        }
+        assert!(matches!(arena.set_side(0.3), Err(TaskError::Config(_))));
+        assert!((arena.config().arena_side - 0.6).abs() < 1e-12);
     }
 
     #[test]

@@ -1,0 +1,276 @@
+//! A curriculum over the arena's side (`[learning.curriculum]`): a training starts on a smaller
+//! arena, where the targets are closer together and the agents start near them, and widens it a
+//! level at a time as the policy's own coverage rises, up to the task's side. It uses no
+//! knowledge of the solution: its one input is the coverage of the episodes the policy flew
+//! itself (never a demonstration's). Evaluation always flies the task as specified.
+//!
+//! The observation carries no absolute position (neighbours and targets are offsets scaled by
+//! the radio range), so what the policy learnt on a small arena means the same on a larger one.
+
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+/// A curriculum state file that cannot be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum CurriculumError {
+    /// The file could not be read.
+    #[error("cannot read the curriculum state {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The file is not a curriculum state.
+    #[error("invalid curriculum state {path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        message: String,
+    },
+    /// The file could not be written.
+    #[error("cannot write the curriculum state {path}: {source}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// How the arena's side grows during a training.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CurriculumConfig {
+    /// The arena's side at the first level, normalized; 0: no curriculum (the task's side from
+    /// the first episode). Must exceed twice the radio range, as the task's side does.
+    pub start_side: f64,
+    /// Levels after the first, evenly spaced in side; the last is the task's.
+    pub levels: u32,
+    /// Mean coverage (%) of the policy's own last `window` episodes at a level that moves the
+    /// training to the next (0: every full window does, a schedule by episode count).
+    pub advance_at_pct: f64,
+    /// Episodes whose coverage is averaged (a few rounds of every arena, so that one lucky
+    /// arena does not advance it).
+    pub window: usize,
+}
+
+impl Default for CurriculumConfig {
+    fn default() -> Self {
+        Self {
+            start_side: 0.0,
+            levels: 4,
+            advance_at_pct: 50.0,
+            window: 256,
+        }
+    }
+}
+
+impl CurriculumConfig {
+    /// Whether the training follows a curriculum.
+    pub fn enabled(&self) -> bool {
+        self.start_side > 0.0
+    }
+}
+
+/// Where a curriculum stands: what a resumed training continues from (`<run>/curriculum.toml`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurriculumState {
+    /// The level, from 0 (`start_side`) to `levels` (the task's side).
+    pub level: u32,
+    /// The policy's own episodes counted so far, over every session.
+    pub episodes: u64,
+    /// For each level reached after the first, the value of `episodes` when it was.
+    pub reached_at: Vec<u64>,
+}
+
+impl CurriculumState {
+    /// Reads a state written by [`Self::save`]; a missing file is a curriculum not begun.
+    pub fn load(path: &Path) -> Result<Self, CurriculumError> {
+        let text = match std::fs::read_to_string(path) {
+            Ok(text) => text,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Self::default()),
+            Err(source) => {
+                return Err(CurriculumError::Read {
+                    path: path.to_owned(),
+                    source,
+                });
+            }
+        };
+        toml::from_str(&text).map_err(|e| CurriculumError::Parse {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })
+    }
+
+    /// Writes the state, replacing the file whole (a reader never sees half of it).
+    pub fn save(&self, path: &Path) -> Result<(), CurriculumError> {
+        let partial = path.with_extension("toml.partial");
+        toml::to_string(self)
+            .map_err(std::io::Error::other)
+            .and_then(|text| std::fs::write(&partial, text))
+            .and_then(|()| std::fs::rename(&partial, path))
+            .map_err(|source| CurriculumError::Write {
+                path: path.to_owned(),
+                source,
+            })
+    }
+}
+
+/// A curriculum in progress: the pure bookkeeping the world runs on its episode reports.
+#[derive(Debug, Clone)]
+pub struct Curriculum {
+    config: CurriculumConfig,
+    task_side: f64,
+    state: CurriculumState,
+    window: VecDeque<f64>,
+}
+
+impl Curriculum {
+    /// The curriculum `config` of a task of side `task_side`, continuing from `state`.
+    pub fn new(config: CurriculumConfig, task_side: f64, state: CurriculumState) -> Self {
+        let window = VecDeque::with_capacity(config.window);
+        let state = CurriculumState {
+            level: state.level.min(config.levels),
+            ..state
+        };
+        Self {
+            config,
+            task_side,
+            state,
+            window,
+        }
+    }
+
+    /// The arena's side at the current level.
+    pub fn side(&self) -> f64 {
+        let levels = self.config.levels.max(1);
+        let level = self.state.level.min(levels);
+        if level == levels {
+            return self.task_side;
+        }
+        let start = self.config.start_side;
+        start + (self.task_side - start) * f64::from(level) / f64::from(levels)
+    }
+
+    /// Counts one of the policy's own episodes, flown on an arena of side `side`; true if the
+    /// curriculum moved to its next level. An episode flown at an earlier level (begun before
+    /// the last advance) is not counted.
+    pub fn record(&mut self, side: f64, coverage_pct: f64) -> bool {
+        if self.state.level >= self.config.levels || (side - self.side()).abs() > 1e-9 {
+            return false;
+        }
+        self.state.episodes += 1;
+        self.window.push_back(coverage_pct);
+        if self.window.len() > self.config.window {
+            self.window.pop_front();
+        }
+        let mean = self.window.iter().sum::<f64>() / self.window.len() as f64;
+        if self.window.len() < self.config.window || mean < self.config.advance_at_pct {
+            return false;
+        }
+        self.state.level += 1;
+        self.state.reached_at.push(self.state.episodes);
+        self.window.clear();
+        true
+    }
+
+    /// Where it stands.
+    pub fn state(&self) -> &CurriculumState {
+        &self.state
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config() -> CurriculumConfig {
+        CurriculumConfig {
+            start_side: 0.6,
+            levels: 2,
+            advance_at_pct: 50.0,
+            window: 4,
+        }
+    }
+
+    /// The side widens a level once a full window of the level's own episodes averages the
+    /// threshold, and ends at the task's; too few episodes, or episodes begun at an earlier level,
+    /// do not count.
+    #[test]
+    fn the_side_widens_as_the_own_coverage_rises() {
+        let mut c = Curriculum::new(config(), 1.0, CurriculumState::default());
+        assert!((c.side() - 0.6).abs() < 1e-12);
+        for _ in 0..3 {
+            assert!(!c.record(0.6, 0.0), "three episodes are not a window");
+        }
+        assert!(!c.record(0.6, 90.0), "0, 0, 0, 90: 22.5 %");
+        assert!(!c.record(0.6, 90.0), "0, 0, 90, 90: 45 %");
+        assert!(c.record(0.6, 90.0), "0, 90, 90, 90: 67.5 %");
+        assert!((c.side() - 0.8).abs() < 1e-12);
+        assert!(
+            !c.record(0.6, 100.0),
+            "begun at the last level: not counted"
+        );
+        for _ in 0..4 {
+            assert!(
+                !c.record(0.8, 49.0),
+                "the window starts afresh at a new level"
+            );
+        }
+        assert!(c.record(0.8, 53.0), "49, 49, 49, 53: 50 %");
+        assert!(
+            (c.side() - 1.0).abs() < 1e-12,
+            "the last level is the task's side"
+        );
+        assert!(!c.record(1.0, 100.0));
+        assert_eq!(c.state().reached_at, [6, 11]);
+        assert_eq!(c.state().episodes, 11);
+    }
+
+    /// Negative control: coverage that never reaches the threshold never advances.
+    #[test]
+    fn low_coverage_never_advances() {
+        let mut c = Curriculum::new(config(), 1.0, CurriculumState::default());
+        for _ in 0..1000 {
+            assert!(!c.record(0.6, 49.9));
+        }
+        assert_eq!(c.state().level, 0);
+        assert_eq!(c.state().episodes, 1000);
+    }
+
+    /// A resumed curriculum starts at its saved level; the last level is the task's side and
+    /// counts nothing more.
+    #[test]
+    fn a_saved_state_resumes_and_the_last_level_is_the_task() {
+        let dir = std::env::temp_dir().join(format!("curriculum-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("curriculum.toml");
+        assert_eq!(
+            CurriculumState::load(&path).unwrap(),
+            CurriculumState::default()
+        );
+        let state = CurriculumState {
+            level: 2,
+            episodes: 800,
+            reached_at: vec![300, 800],
+        };
+        state.save(&path).unwrap();
+        let loaded = CurriculumState::load(&path).unwrap();
+        assert_eq!(loaded, state);
+        let mut c = Curriculum::new(config(), 1.0, loaded);
+        assert!((c.side() - 1.0).abs() < 1e-12);
+        assert!(!c.record(1.0, 100.0));
+        assert_eq!(c.state().episodes, 800, "the last level counts nothing");
+        std::fs::write(&path, "level = \"x\"").unwrap();
+        assert!(
+            CurriculumState::load(&path).is_err(),
+            "a corrupt state is an error"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
