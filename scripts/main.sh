@@ -14,5 +14,5 @@ cd "$(dirname "$0")/.."
 . scripts/setup.sh
 
 cargo build --release --locked --workspace --bins
-exec target/release/swarmbridge compare approach-a approach-a-demo slot random \
+exec "${CARGO_TARGET_DIR:-target}/release/swarmbridge" compare approach-a approach-a-demo slot random \
   --episodes "${MAIN_EPISODES:-100}" "$@"

@@ -23,7 +23,7 @@ root="$stage/swarmbridge"
 mkdir -p "$root/bin" "$root/lib"
 bins=(swarmbridge sb-world sb-agent sb-learner)
 for b in "${bins[@]}"; do
-  cp "target/release/$b" "$root/bin/"
+  cp "${CARGO_TARGET_DIR:-target}/release/$b" "$root/bin/"
 done
 # Every library of libtorch's folder that a binary loads, directly or not (ldd follows the chain).
 for b in "${bins[@]}"; do
