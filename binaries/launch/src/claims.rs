@@ -12,8 +12,13 @@
 //! its parts', an intersection–union test), *contradicted* when some part is significant the
 //! other way, and otherwise *not established*. "Competitive coverage" is a non-inferiority test:
 //! B's coverage above A's minus [`COMPETITIVE_MARGIN`] points.
+//!
+//! Beside each Welch test, the paired t-test over the seeds both approaches ran: a grid seed sets
+//! the network's initialisation and the episodes alike for every approach, and where that decides
+//! more than the approach (a run that never takes off, whatever it trains), pairing removes it.
+//! It is reported, not used for the verdict, which was fixed before the grid's runs were seen.
 
-use swarmbridge_dashboard::stats::{Interval, Welch};
+use swarmbridge_dashboard::stats::{Interval, TTest};
 
 /// Significance level of every test.
 pub const ALPHA: f64 = 0.05;
@@ -28,6 +33,8 @@ pub const LATE_FRACTION: f64 = 0.2;
 /// What one approach measured, one value per seed (in the same order in every field).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Samples {
+    /// The grid seed of each value.
+    pub seeds: Vec<u64>,
     /// Evaluation coverage, %, mean over the evaluation episodes.
     pub coverage: Vec<f64>,
     /// Evaluation filter activations (interventions) per episode.
@@ -129,11 +136,31 @@ pub struct Part {
     /// Mean difference of the two samples (first minus second).
     pub difference: f64,
     /// The test.
-    pub welch: Welch,
+    pub welch: TTest,
     /// p-value of the alternative.
     pub p: f64,
     /// p-value of the opposite direction.
     pub p_opposite: f64,
+    /// The paired test over the seeds both samples have, and how many they are.
+    pub paired: (TTest, usize),
+    /// Its p-value of the alternative.
+    pub p_paired: f64,
+}
+
+/// One field of an approach's [`Samples`], with the seeds of its values.
+#[derive(Clone, Copy)]
+struct Seeded<'a> {
+    seeds: &'a [u64],
+    values: &'a [f64],
+}
+
+impl Samples {
+    fn of<'a>(&'a self, values: &'a [f64]) -> Seeded<'a> {
+        Seeded {
+            seeds: &self.seeds,
+            values,
+        }
+    }
 }
 
 /// A claim, tested.
@@ -160,18 +187,31 @@ enum Side {
     Less,
 }
 
-fn part(alternative: String, a: &[f64], b: &[f64], shift: f64, side: Side) -> Part {
-    let welch = Welch::test(a, b, shift);
-    let (p, p_opposite) = match side {
-        Side::Greater => (welch.p_greater(), welch.p_less()),
-        Side::Less => (welch.p_less(), welch.p_greater()),
+fn part(alternative: String, a: Seeded<'_>, b: Seeded<'_>, shift: f64, side: Side) -> Part {
+    let welch = TTest::welch(a.values, b.values, shift);
+    let pairs: Vec<(f64, f64)> = a
+        .seeds
+        .iter()
+        .zip(a.values)
+        .filter_map(|(seed, &x)| {
+            let j = b.seeds.iter().position(|s| s == seed)?;
+            Some((x, *b.values.get(j)?))
+        })
+        .collect();
+    let paired = TTest::paired(&pairs, shift);
+    let one_sided = |t: &TTest| match side {
+        Side::Greater => (t.p_greater(), t.p_less()),
+        Side::Less => (t.p_less(), t.p_greater()),
     };
+    let (p, p_opposite) = one_sided(&welch);
     Part {
         alternative,
-        difference: Interval::of(a, 0.95).mean - Interval::of(b, 0.95).mean,
+        difference: Interval::of(a.values, 0.95).mean - Interval::of(b.values, 0.95).mean,
         welch,
         p,
         p_opposite,
+        paired: (paired, pairs.len()),
+        p_paired: one_sided(&paired).0,
     }
 }
 
@@ -211,8 +251,8 @@ pub fn claims(s: &Approaches<Samples>) -> Vec<Claim> {
     .map(|(name, other)| {
         part(
             format!("approach-c activations < {name} activations"),
-            &c.activations,
-            &other.activations,
+            c.of(&c.activations),
+            other.of(&other.activations),
             0.0,
             Less,
         )
@@ -225,8 +265,8 @@ pub fn claims(s: &Approaches<Samples>) -> Vec<Claim> {
             "50.14 against 37.63 %",
             vec![part(
                 "approach-a coverage > baseline coverage".into(),
-                &a.coverage,
-                &base.coverage,
+                a.of(&a.coverage),
+                base.of(&base.coverage),
                 0.0,
                 Greater,
             )],
@@ -238,8 +278,8 @@ pub fn claims(s: &Approaches<Samples>) -> Vec<Claim> {
             vec![
                 part(
                     "approach-b activations < approach-a activations".into(),
-                    &b.activations,
-                    &a.activations,
+                    b.of(&b.activations),
+                    a.of(&a.activations),
                     0.0,
                     Less,
                 ),
@@ -247,8 +287,8 @@ pub fn claims(s: &Approaches<Samples>) -> Vec<Claim> {
                     format!(
                         "approach-b coverage > approach-a coverage − {COMPETITIVE_MARGIN} points"
                     ),
-                    &b.coverage,
-                    &a.coverage,
+                    b.of(&b.coverage),
+                    a.of(&a.coverage),
                     -COMPETITIVE_MARGIN,
                     Greater,
                 ),
@@ -262,8 +302,8 @@ pub fn claims(s: &Approaches<Samples>) -> Vec<Claim> {
                 .into_iter()
                 .chain([part(
                     "approach-c coverage < approach-a coverage".into(),
-                    &c.coverage,
-                    &a.coverage,
+                    c.of(&c.coverage),
+                    a.of(&a.coverage),
                     0.0,
                     Less,
                 )])
@@ -277,15 +317,15 @@ pub fn claims(s: &Approaches<Samples>) -> Vec<Claim> {
             vec![
                 part(
                     "approach-a-node late training return < approach-a's".into(),
-                    &node.late_return,
-                    &a.late_return,
+                    node.of(&node.late_return),
+                    a.of(&a.late_return),
                     0.0,
                     Less,
                 ),
                 part(
                     "approach-a-node late training activations > approach-a's".into(),
-                    &node.late_activations,
-                    &a.late_activations,
+                    node.of(&node.late_activations),
+                    a.of(&a.late_activations),
                     0.0,
                     Greater,
                 ),
@@ -315,6 +355,7 @@ mod tests {
     fn samples(coverage: f64, activations: f64, late_return: f64, late_act: f64) -> Samples {
         let spread = |m: f64| vec![m - 1.0, m, m + 1.2];
         Samples {
+            seeds: vec![1, 2, 3],
             coverage: spread(coverage),
             activations: spread(activations),
             ret: spread(coverage * 100.0),
@@ -368,6 +409,31 @@ mod tests {
         assert_eq!(claims[3].verdict, Verdict::Contradicted, "{:#?}", claims[3]);
     }
 
+    /// Where the seed decides (seed 1 never takes off for either) and A adds about a point on the
+    /// others, Welch's test establishes nothing and the paired test sees the point; pairs are
+    /// matched by seed, not by position (the negative control: the same values in another seed
+    /// order lose it), and a seed only one approach ran is left out.
+    #[test]
+    fn the_paired_test_matches_seeds() {
+        let mut s = papers();
+        s.a.coverage = vec![1.0, 80.1, 79.9];
+        s.baseline.coverage = vec![0.0, 79.0, 79.0];
+        let part = &claims(&s)[0].parts[0];
+        assert_eq!(claims(&s)[0].verdict, Verdict::NotEstablished, "{part:#?}");
+        assert!(part.p > 0.4 && part.p_paired < 0.01, "{part:#?}");
+        assert_eq!(part.paired.1, 3);
+
+        s.baseline.seeds = vec![2, 3, 1];
+        s.baseline.coverage = vec![79.0, 79.0, 0.0];
+        assert!((claims(&s)[0].parts[0].p_paired - part.p_paired).abs() < 1e-12);
+        s.baseline.coverage = vec![0.0, 79.0, 79.0];
+        assert!(claims(&s)[0].parts[0].p_paired > 0.3, "mismatched seeds");
+
+        s.baseline.seeds = vec![2, 3, 4];
+        s.baseline.coverage = vec![79.0, 79.0, 50.0];
+        assert_eq!(claims(&s)[0].parts[0].paired.1, 2, "seeds 2 and 3 only");
+    }
+
     #[test]
     fn a_coverage_loss_within_the_margin_is_competitive() {
         let mut s = papers();
@@ -383,6 +449,7 @@ mod tests {
     fn one_seed_establishes_nothing() {
         let mut s = papers();
         s.c = Samples {
+            seeds: vec![1],
             coverage: vec![10.0],
             activations: vec![1.0],
             ret: vec![1.0],

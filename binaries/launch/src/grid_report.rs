@@ -180,6 +180,7 @@ fn curves_over_seeds(
 fn samples(figures: &[&RunFigures]) -> Samples {
     let get = |f: &dyn Fn(&RunFigures) -> f64| figures.iter().map(|r| f(r)).collect();
     Samples {
+        seeds: figures.iter().map(|r| r.seed).collect(),
         coverage: get(&|r| r.eval.coverage),
         activations: get(&|r| r.eval.activations),
         ret: get(&|r| r.eval.ret),
@@ -307,7 +308,9 @@ pub fn render(
         let _ = writeln!(
             md,
             "\n## The paper's claims\n\nOne-sided Welch t-tests over the seeds, α = {}; a claim's \
-             p is the largest of its parts' (all must hold). \"Late in training\": the policy's \
+             p is the largest of its parts' (all must hold). Beside each, the paired t-test over \
+             the seeds both approaches ran (a grid seed sets the initial network and the \
+             episodes of every approach alike), reported but not part of the verdict. \"Late in training\": the policy's \
              own episodes in the last {:.0} % of the environment steps. Roles: baseline = {}, A = \
              {}, B = {}, C = {}, A-node = {}.\n",
             claims::ALPHA,
@@ -341,7 +344,7 @@ pub fn render(
 /// The claims as a Markdown table, one row per claim, its parts in one cell.
 pub fn claims_table(claims: &[Claim]) -> String {
     let mut md = String::from(
-        "| # | Claim | Verdict | p | Parts: difference of means, t, df, p | Paper |\n|---|---|---|---:|---|---|\n",
+        "| # | Claim | Verdict | p | Parts: difference of means, Welch's t, df, p; paired over n seeds: t, p | Paper |\n|---|---|---|---:|---|---|\n",
     );
     for c in claims {
         let parts = c
@@ -349,12 +352,15 @@ pub fn claims_table(claims: &[Claim]) -> String {
             .iter()
             .map(|p| {
                 format!(
-                    "{}: {:+.2}, t = {:.2}, df = {:.1}, p = {}",
+                    "{}: {:+.2}, t = {:.2}, df = {:.1}, p = {}; paired (n = {}): t = {:.2}, p = {}",
                     p.alternative,
                     p.difference,
                     p.welch.t,
                     p.welch.df,
-                    p_value(p.p)
+                    p_value(p.p),
+                    p.paired.1,
+                    p.paired.0.t,
+                    p_value(p.p_paired)
                 )
             })
             .collect::<Vec<_>>()

@@ -1,5 +1,5 @@
-//! Statistics over a few seeds: means with Student-t confidence intervals and Welch's two-sample
-//! t-test. With three seeds a normal approximation would understate the uncertainty by half
+//! Statistics over a few seeds: means with Student-t confidence intervals, Welch's two-sample
+//! t-test and the paired t-test. With three seeds a normal approximation would understate the uncertainty by half
 //! (z 1.96 against t₂ 4.30), so every interval and p-value here uses Student's t.
 //!
 //! Student's t distribution is computed from the regularized incomplete beta function
@@ -50,20 +50,22 @@ impl Interval {
     }
 }
 
-/// Welch's unequal-variance two-sample t-test of `a` against `b`.
+/// A t statistic and its degrees of freedom: Welch's two-sample test ([`TTest::welch`]) or the
+/// paired test ([`TTest::paired`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Welch {
-    /// `(mean a − mean b − shift) / √(s_a²/n_a + s_b²/n_b)`.
+pub struct TTest {
+    /// The statistic.
     pub t: f64,
-    /// Welch–Satterthwaite degrees of freedom.
+    /// Its degrees of freedom.
     pub df: f64,
 }
 
-impl Welch {
-    /// The test of `mean a − mean b` against `shift` (0 for a plain comparison; a margin for a
-    /// non-inferiority test). NaN if either sample has fewer than two values or both have no
-    /// spread.
-    pub fn test(a: &[f64], b: &[f64], shift: f64) -> Self {
+impl TTest {
+    /// Welch's unequal-variance test of `mean a − mean b` against `shift` (0 for a plain
+    /// comparison; a margin for a non-inferiority test): `t = (mean a − mean b − shift) /
+    /// √(s_a²/n_a + s_b²/n_b)`, Welch–Satterthwaite degrees of freedom. NaN if either sample has
+    /// fewer than two values or both have no spread.
+    pub fn welch(a: &[f64], b: &[f64], shift: f64) -> Self {
         let (va, vb) = (
             sample_variance(a) / a.len() as f64,
             sample_variance(b) / b.len() as f64,
@@ -72,6 +74,20 @@ impl Welch {
         let t = (mean(a) - mean(b) - shift) / se2.sqrt();
         let df = se2 * se2 / (va * va / (a.len() as f64 - 1.0) + vb * vb / (b.len() as f64 - 1.0));
         Self { t, df }
+    }
+
+    /// The paired test of the mean of `a − b` against `shift`, over `(a, b)` pairs (the same
+    /// seed in both): `t = (mean d − shift) / (s_d / √n)`, n − 1 degrees of freedom. Where a
+    /// seed moves both members of its pair alike (a run that never takes off, whatever the
+    /// approach), the pairing removes that variation, which Welch's test counts as noise. NaN
+    /// with fewer than two pairs or differences without spread.
+    pub fn paired(pairs: &[(f64, f64)], shift: f64) -> Self {
+        let d: Vec<f64> = pairs.iter().map(|(a, b)| a - b).collect();
+        let n = d.len() as f64;
+        Self {
+            t: (mean(&d) - shift) / (sample_variance(&d) / n).sqrt(),
+            df: n - 1.0,
+        }
     }
 
     /// One-sided p-value for the alternative `mean a − mean b > shift`.
@@ -265,11 +281,35 @@ mod tests {
         }
     }
 
+    /// Runs of three seeds where the seed decides most (one never takes off) and the approach
+    /// adds a point: the paired test sees the point, Welch's test does not; mismatched pairs
+    /// (the negative control) lose it again. With 2 degrees of freedom the CDF is closed-form:
+    /// `P(T > t) = 1/2 − t / (2 √(2 + t²))`.
+    #[test]
+    fn the_paired_test_removes_what_the_seed_moves() {
+        let (a, b) = ([1.0, 80.1, 79.9], [0.0, 79.0, 79.0]);
+        let pairs: Vec<(f64, f64)> = a.into_iter().zip(b).collect();
+        let paired = TTest::paired(&pairs, 0.0);
+        let t = 1.0 / (0.1 / 3f64.sqrt());
+        assert!(close(paired.t, t, 1e-9), "{paired:?}");
+        assert_eq!(paired.df, 2.0);
+        let p = 0.5 - t / (2.0 * (2.0 + t * t).sqrt());
+        assert!(close(paired.p_greater(), p, 1e-8), "{paired:?}");
+        assert!(paired.p_greater() < 0.01);
+        assert!(TTest::welch(&a, &b, 0.0).p_greater() > 0.4);
+        let mismatched = [(a[0], b[1]), (a[1], b[2]), (a[2], b[0])];
+        assert!(TTest::paired(&mismatched, 0.0).p_greater() > 0.3);
+        assert!(
+            TTest::paired(&pairs[..1], 0.0).t.is_nan(),
+            "one pair tests nothing"
+        );
+    }
+
     #[test]
     fn welch_matches_scipy() {
         let a = [79.16, 79.01, 78.2];
         let b = [28.16, 30.5, 25.1];
-        let w = Welch::test(&a, &b, 0.0);
+        let w = TTest::welch(&a, &b, 0.0);
         assert!(close(w.t, 31.960_857_741_690_45, 1e-10), "{w:?}");
         assert!(close(w.df, 2.145_283_207_235_134_6, 1e-10), "{w:?}");
         assert!(
@@ -277,7 +317,7 @@ mod tests {
             "{w:?}"
         );
         // A difference within the noise (scipy's one-sided p for "less": 0.243328241183).
-        let w = Welch::test(&[1.0, 2.0, 3.0], &[1.5, 3.5, 2.9], 0.0);
+        let w = TTest::welch(&[1.0, 2.0, 3.0], &[1.5, 3.5, 2.9], 0.0);
         assert!(close(w.t, -0.765_531_815_824_111_2, 1e-9), "{w:?}");
         assert!(close(w.df, 3.997_303_219_281_982, 1e-9), "{w:?}");
         assert!(
@@ -292,7 +332,7 @@ mod tests {
     #[test]
     fn a_shift_is_a_margin() {
         // mean a − mean b = 1 exactly: against a shift of 1 the statistic is 0.
-        let w = Welch::test(&[2.0, 3.0, 4.0], &[1.0, 2.0, 3.0], 1.0);
+        let w = TTest::welch(&[2.0, 3.0, 4.0], &[1.0, 2.0, 3.0], 1.0);
         assert!(
             w.t.abs() < 1e-12 && close(w.p_greater(), 0.5, 1e-12),
             "{w:?}"
