@@ -262,10 +262,14 @@ pub async fn run(
     }
     let steps: u64 = runners.iter().map(ArenaRunner::decision_steps).sum();
     let rate = steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
-    let refused = bus.counters().snapshot().refused;
+    let counts = bus.counters().snapshot();
+    let refused = counts.refused;
+    // Messages per lockstep round tell how many world–agent exchanges a decision step took.
     tracing::info!(
         decision_steps = steps,
         rate,
+        sent = counts.sent,
+        received = counts.received,
         refused,
         "every episode has run"
     );
