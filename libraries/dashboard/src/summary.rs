@@ -106,3 +106,34 @@ impl RunSummary {
         })
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::float_cmp)] // a default compared exactly
+mod tests {
+    use super::*;
+
+    /// A result file from before an episode reported its arena's side still reads (the grid's
+    /// earlier runs are such files); the same file with a field renamed does not.
+    #[test]
+    fn a_result_file_without_the_arena_side_reads() {
+        let episode = r#"{"arena": 3, "episode": 1, "coverage": 50.0, "interventions": 2,
+            "safety_violations": 0, "collisions": 0, "min_distance_m": 1.3,
+            "episode_return": 10.0, "decision_steps": 100}"#;
+        let file = format!(
+            r#"{{"episodes": 1, "coverage_mean": 50.0, "coverage_std": 0.0,
+            "interventions_mean": 2.0, "interventions_std": 0.0, "safety_violations": 0,
+            "collisions": 0, "min_distance_m": 1.3, "decision_steps_per_s": 9.0,
+            "mean_return": 10.0, "per_episode": [{episode}]}}"#
+        );
+        let dir = std::env::temp_dir().join(format!("sb-summary-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("eval.json");
+        std::fs::write(&path, &file).unwrap();
+        let summary = RunSummary::read_json(&path).unwrap();
+        assert_eq!(summary.per_episode[0].arena, 3);
+        assert_eq!(summary.per_episode[0].arena_side, 0.0);
+        std::fs::write(&path, file.replace("coverage_mean", "coverage_avg")).unwrap();
+        assert!(RunSummary::read_json(&path).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

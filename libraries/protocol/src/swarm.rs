@@ -201,7 +201,8 @@ pub struct EpisodeReport {
     /// Decision steps simulated.
     pub decision_steps: u32,
     /// The arena's side in this episode, normalized: the task's, or a training curriculum's
-    /// level.
+    /// level. 0 in a result file written before episodes reported it.
+    #[serde(default)]
     pub arena_side: f64,
 }
 
