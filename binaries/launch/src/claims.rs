@@ -15,8 +15,9 @@
 //!
 //! Beside each Welch test, the paired t-test over the seeds both approaches ran: a grid seed sets
 //! the network's initialisation and the episodes alike for every approach, and where that decides
-//! more than the approach (a run that never takes off, whatever it trains), pairing removes it.
-//! It is reported, not used for the verdict, which was fixed before the grid's runs were seen.
+//! more than the approach (whether a run takes off at all), pairing removes it.
+//! It is reported, not used for the verdict: a test picked after the data are seen would not keep
+//! its α.
 
 use swarmbridge_dashboard::stats::{Interval, TTest};
 

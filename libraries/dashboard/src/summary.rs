@@ -112,8 +112,8 @@ impl RunSummary {
 mod tests {
     use super::*;
 
-    /// A result file from before an episode reported its arena's side still reads (the grid's
-    /// earlier runs are such files); the same file with a field renamed does not.
+    /// A result file from before episodes reported their arena's side still reads; the same
+    /// file with a field renamed does not.
     #[test]
     fn a_result_file_without_the_arena_side_reads() {
         let episode = r#"{"arena": 3, "episode": 1, "coverage": 50.0, "interventions": 2,
