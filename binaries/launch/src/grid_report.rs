@@ -1,15 +1,22 @@
 //! The report of a grid (`swarmbridge grid`): per experiment, the evaluation's coverage,
 //! activations and return as the mean over seeds with a 95 % confidence interval and the
 //! per-seed values, beside the paper's; the paper's four claims tested over the seeds
-//! ([`crate::claims`]); and training curves with a band over seeds. The figures are gathered
-//! from the run directories here and rendered by pure functions.
+//! ([`crate::claims`]); and training curves with a band over seeds.
+//!
+//! The report is made from one record per finished run ([`RunFigures`], `runs/<run>.json` beside
+//! `table.md`), not from the run directories: those hold checkpoints and event files, live
+//! outside the checkout and are lost with their machine, while the records are small enough to
+//! commit, so a report (and a grid's claim to have finished a run) outlives the runs it was made
+//! from. A record is written from its run directory when the run is evaluated and again whenever
+//! the directory is there; the rendering is pure.
 
 use std::fmt::Write as _;
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
 use swarmbridge_dashboard::report::{
-    Banded, TableRow, band_over_runs, banded_chart, markdown_table,
+    Banded, TableRow, band_over_runs, banded_chart, binned, markdown_table,
 };
 use swarmbridge_dashboard::stats::Interval;
 use swarmbridge_dashboard::{read_metrics, tags};
@@ -24,8 +31,12 @@ const LEVEL: f64 = 0.95;
 /// Bins per training run in the curves.
 const CURVE_BINS: u64 = 40;
 
-/// What one finished run of the grid measured.
-#[derive(Debug, Clone, PartialEq)]
+/// The folder of the report that holds the records of its runs.
+const RECORDS: &str = "runs";
+
+/// What one finished run of the grid measured: its record, as kept in the report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunFigures {
     /// Its experiment's name.
     pub experiment: String,
@@ -37,16 +48,29 @@ pub struct RunFigures {
     pub filter_in_training: bool,
     /// Coverage, activations, return and violations of its evaluation.
     pub eval: Row,
-    /// Safety violations over every training episode (demonstrations too), every session.
-    pub training_violations: u64,
-    /// Training episodes of the policy's own: (environment step, return).
+    /// Safety violations over every training episode (demonstrations too), every session
+    /// (none: not recorded).
+    pub training_violations: Option<u64>,
+    /// Mean return of the policy's own training episodes in the last [`claims::LATE_FRACTION`]
+    /// of its steps ([`late_mean`]; none: no such episodes, or not recorded).
+    pub late_return: Option<f64>,
+    /// Mean activations per episode of the same episodes.
+    pub late_activations: Option<f64>,
+    /// The policy's own training episodes' return, binned into [`CURVE_BINS`]: (bin centre in
+    /// environment steps, mean). Binning again at the same width leaves it as it is, so the
+    /// curves over seeds are what they would be from every episode.
     pub returns: Vec<(f64, f64)>,
-    /// The same episodes' (environment step, filter activations).
+    /// The same episodes' filter activations, binned alike.
     pub activations: Vec<(f64, f64)>,
+    /// Where the figures come from when not from the run's own directory (a record written by
+    /// hand from an earlier report whose run directory was lost, say).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
 }
 
 /// An evaluation's figures.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Row {
     /// Episodes.
     pub episodes: usize,
@@ -60,14 +84,58 @@ pub struct Row {
     pub violations: u64,
 }
 
-/// Gathers the figures of every finished run, renders the report and writes `table.md` and the
+/// Where the record of the run named `run` is kept in the report `report`.
+pub fn record_path(report: &Path, run: &str) -> std::path::PathBuf {
+    report.join(RECORDS).join(format!("{run}.json"))
+}
+
+/// Writes the record of `run`, which must be done, into the report `report`.
+pub fn record(run: &GridRun, report: &Path) -> Result<RunFigures> {
+    let figures = gather(run)?;
+    let path = record_path(report, &run_name(&run.experiment.name, run.seed));
+    let dir = report.join(RECORDS);
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let json = serde_json::to_string_pretty(&figures).context("encoding a run's record")?;
+    std::fs::write(&path, json + "\n").with_context(|| format!("writing {}", path.display()))?;
+    Ok(figures)
+}
+
+/// The record of `run` in the report `report`, if there is one; an error if it is unreadable or
+/// is another run's.
+pub fn recorded(run: &GridRun, report: &Path) -> Result<Option<RunFigures>> {
+    let path = record_path(report, &run_name(&run.experiment.name, run.seed));
+    let text = match std::fs::read_to_string(&path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+    };
+    let figures: RunFigures = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a run's record", path.display()))?;
+    if figures.experiment != run.experiment.name || figures.seed != run.seed {
+        bail!(
+            "{} is the record of {} seed {}, not of {} seed {}",
+            path.display(),
+            figures.experiment,
+            figures.seed,
+            run.experiment.name,
+            run.seed
+        );
+    }
+    Ok(Some(figures))
+}
+
+/// Records every run whose directory says it is done, gathers the records of every finished
+/// run (its directory's, else the report's), renders the report and writes `table.md` and the
 /// curves to `out`.
 pub fn write(grid: &Grid, runs: &[GridRun], out: &Path, command: &str) -> Result<()> {
-    let figures = runs
-        .iter()
-        .filter(|r| Stage::of(&r.dir) == Stage::Done)
-        .map(gather)
-        .collect::<Result<Vec<_>>>()?;
+    let mut figures = Vec::new();
+    for r in runs {
+        if Stage::of(&r.dir) == Stage::Done {
+            figures.push(record(r, out)?);
+        } else if let Some(f) = recorded(r, out)? {
+            figures.push(f);
+        }
+    }
     let names: Vec<String> = grid.experiments.iter().map(|e| e.name.clone()).collect();
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let markdown = render(&names, grid.roles.as_ref(), &figures, runs.len(), command);
@@ -135,10 +203,15 @@ fn gather(run: &GridRun) -> Result<RunFigures> {
         })
         .map(|s| s.value)
         .sum::<f64>() as u64;
+    let env_steps = run.experiment.learning.env_steps;
+    let width = env_steps as f64 / CURVE_BINS as f64;
+    let finite = |x: f64| x.is_finite().then_some(x);
+    let returns = points(tags::EPISODE_RETURN);
+    let activations = points(tags::EPISODE_INTERVENTIONS);
     Ok(RunFigures {
         experiment: run.experiment.name.clone(),
         seed: run.seed,
-        env_steps: run.experiment.learning.env_steps,
+        env_steps,
         filter_in_training: run.experiment.task.filter.enabled,
         eval: Row {
             episodes: eval.episodes,
@@ -147,14 +220,17 @@ fn gather(run: &GridRun) -> Result<RunFigures> {
             ret: eval.mean_return,
             violations: eval.safety_violations,
         },
-        training_violations,
-        returns: points(tags::EPISODE_RETURN),
-        activations: points(tags::EPISODE_INTERVENTIONS),
+        training_violations: Some(training_violations),
+        late_return: finite(late_mean(&returns, env_steps)),
+        late_activations: finite(late_mean(&activations, env_steps)),
+        returns: binned(&returns, width),
+        activations: binned(&activations, width),
+        source: None,
     })
 }
 
-/// Each named experiment's curve (selected from its runs) as the mean over its seeds with a
-/// band, binned into [`CURVE_BINS`] per run.
+/// Each named experiment's curve (selected from its runs) as the mean over the seeds that have
+/// it, with a band, binned into [`CURVE_BINS`] per run.
 fn curves_over_seeds(
     figures: &[RunFigures],
     names: &[String],
@@ -163,7 +239,11 @@ fn curves_over_seeds(
     names
         .iter()
         .filter_map(|name| {
-            let runs: Vec<&RunFigures> = figures.iter().filter(|f| &f.experiment == name).collect();
+            // A record without curves (its run directory lost) would empty every bin.
+            let runs: Vec<&RunFigures> = figures
+                .iter()
+                .filter(|f| &f.experiment == name && !select(f).is_empty())
+                .collect();
             let width = runs.first()?.env_steps as f64 / CURVE_BINS as f64;
             let curves: Vec<Vec<(f64, f64)>> = runs.iter().map(|f| select(f).clone()).collect();
             Some(band_over_runs(
@@ -184,8 +264,8 @@ fn samples(figures: &[&RunFigures]) -> Samples {
         coverage: get(&|r| r.eval.coverage),
         activations: get(&|r| r.eval.activations),
         ret: get(&|r| r.eval.ret),
-        late_return: get(&|r| late_mean(&r.returns, r.env_steps)),
-        late_activations: get(&|r| late_mean(&r.activations, r.env_steps)),
+        late_return: get(&|r| r.late_return.unwrap_or(f64::NAN)),
+        late_activations: get(&|r| r.late_activations.unwrap_or(f64::NAN)),
     }
 }
 
@@ -276,7 +356,11 @@ pub fn render(
         }
         let s = samples(&runs);
         let eval_violations: u64 = runs.iter().map(|r| r.eval.violations).sum();
-        let train_violations: u64 = runs.iter().map(|r| r.training_violations).sum();
+        let train_violations = runs
+            .iter()
+            .map(|r| r.training_violations)
+            .sum::<Option<u64>>()
+            .map_or_else(|| "not recorded".to_owned(), |v| v.to_string());
         let filter_off = runs.iter().any(|r| !r.filter_in_training);
         let _ = writeln!(
             md,
@@ -338,6 +422,18 @@ pub fn render(
         })
         .collect();
     md.push_str(&markdown_table(&rows).replace(" ± NaN", ""));
+    let sourced: Vec<&RunFigures> = figures.iter().filter(|f| f.source.is_some()).collect();
+    if !sourced.is_empty() {
+        md.push_str("\nRecords not written from their run's own directory:\n\n");
+        for f in sourced {
+            let _ = writeln!(
+                md,
+                "- {}: {}",
+                run_name(&f.experiment, f.seed),
+                f.source.as_deref().unwrap_or_default()
+            );
+        }
+    }
     md
 }
 
@@ -396,9 +492,12 @@ mod tests {
                 ret: coverage * 100.0,
                 violations: 0,
             },
-            training_violations: 0,
+            training_violations: Some(0),
+            late_return: Some(2.0 + seed as f64),
+            late_activations: Some(6.0),
             returns: vec![(10.0, 1.0), (90.0, 2.0 + seed as f64)],
             activations: vec![(10.0, 5.0), (90.0, 6.0)],
+            source: None,
         }
     }
 
@@ -443,7 +542,14 @@ mod tests {
 
     #[test]
     fn curves_are_banded_per_experiment() {
-        let figures = [run("a", 1, 50.0), run("a", 2, 50.0), run("b", 1, 40.0)];
+        let mut lost = run("a", 3, 50.0);
+        lost.returns.clear();
+        let figures = [
+            run("a", 1, 50.0),
+            run("a", 2, 50.0),
+            run("b", 1, 40.0),
+            lost,
+        ];
         let names = ["a".to_owned(), "b".to_owned(), "none".to_owned()];
         let curves = curves_over_seeds(&figures, &names, &|f| &f.returns);
         assert_eq!(curves.len(), 2);
@@ -452,5 +558,44 @@ mod tests {
         assert_eq!(curves[0].series.points.len(), 2);
         assert!((curves[0].series.points[1].1 - 3.5).abs() < 1e-12);
         assert!(curves[0].band[1].1 < 3.5 && curves[0].band[1].2 > 3.5);
+    }
+
+    #[test]
+    fn a_record_is_read_back_for_its_own_run_only() {
+        use crate::commands::grid::seeded;
+        use swarmbridge_experiment::{Experiment, RunDir};
+        let report = std::env::temp_dir().join(format!("sb-grid-record-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&report);
+        let mut experiment = Experiment::default();
+        experiment.name = "a".to_owned();
+        let grid_run = |seed| GridRun {
+            experiment: seeded(&experiment, seed),
+            seed,
+            dir: RunDir::new(report.join("no-such-run")),
+        };
+        assert_eq!(recorded(&grid_run(2), &report).unwrap(), None);
+        let figures = run("a", 2, 50.0);
+        std::fs::create_dir_all(report.join(RECORDS)).unwrap();
+        let json = serde_json::to_string_pretty(&figures).unwrap();
+        std::fs::write(record_path(&report, "a-s2"), &json).unwrap();
+        assert_eq!(recorded(&grid_run(2), &report).unwrap(), Some(figures));
+        // Negative control: the same file under another run's name is refused, not counted.
+        std::fs::write(record_path(&report, "a-s3"), &json).unwrap();
+        let e = recorded(&grid_run(3), &report).unwrap_err().to_string();
+        assert!(e.contains("record of a seed 2"), "{e}");
+        std::fs::write(record_path(&report, "a-s3"), "{").unwrap();
+        assert!(recorded(&grid_run(3), &report).is_err());
+        std::fs::remove_dir_all(&report).unwrap();
+    }
+
+    #[test]
+    fn a_record_without_training_figures_leaves_them_out_of_the_table() {
+        let names: Vec<String> = ["a".to_owned()].to_vec();
+        let mut f = run("a", 1, 50.0);
+        f.training_violations = None;
+        f.source = Some("transcribed".to_owned());
+        let md = render(&names, None, &[f, run("a", 2, 50.0)], 2, "x");
+        assert!(md.contains("| 0; not recorded |"), "{md}");
+        assert!(md.contains("- a-s1: transcribed"), "{md}");
     }
 }

@@ -3,8 +3,11 @@
 //!
 //! Resumable by running it again: a run's own directory says how far it got ([`Stage`]), so
 //! finished runs are skipped, a run stopped mid-way resumes from its checkpoint, and a run
-//! trained but not evaluated is evaluated. Once every run is done, running it again only writes
-//! the report again.
+//! trained but not evaluated is evaluated. A run is also finished when the report holds its
+//! record ([`grid_report::recorded`]), which it gets as soon as it is evaluated: keep the report
+//! in the checkout and commit its records, and the grid continues on another machine where the
+//! run directories are gone. Once every run is done, running it again only writes the report
+//! again.
 
 use std::path::{Path, PathBuf};
 
@@ -240,8 +243,24 @@ impl std::fmt::Display for Stage {
 pub async fn run(args: &Args) -> Result<()> {
     let grid = Grid::load(&args.grid)?;
     let runs = grid.runs(&args.out);
+    let report = args
+        .report
+        .clone()
+        .unwrap_or_else(|| args.out.join("report"));
+    let mut recorded = Vec::with_capacity(runs.len());
     for r in &runs {
-        eprintln!("{}: {}", r.dir.root().display(), Stage::of(&r.dir));
+        let stage = Stage::of(&r.dir);
+        let is_recorded = stage != Stage::Done && grid_report::recorded(r, &report)?.is_some();
+        if is_recorded {
+            eprintln!(
+                "{}: done (recorded in {})",
+                r.dir.root().display(),
+                report.display()
+            );
+        } else {
+            eprintln!("{}: {stage}", r.dir.root().display());
+        }
+        recorded.push(is_recorded);
     }
     if args.status {
         return Ok(());
@@ -250,6 +269,9 @@ pub async fn run(args: &Args) -> Result<()> {
         std::fs::create_dir_all(&args.out)
             .with_context(|| format!("creating {}", args.out.display()))?;
         for (i, r) in runs.iter().enumerate() {
+            if recorded[i] {
+                continue;
+            }
             eprintln!(
                 "grid: run {} of {}: {} seed {}",
                 i + 1,
@@ -258,14 +280,11 @@ pub async fn run(args: &Args) -> Result<()> {
                 r.seed
             );
             complete(r, &grid, args).await?;
+            grid_report::record(r, &report)?;
         }
     }
-    let out = args
-        .report
-        .clone()
-        .unwrap_or_else(|| args.out.join("report"));
     let command = std::env::args().collect::<Vec<_>>().join(" ");
-    grid_report::write(&grid, &runs, &out, &command)
+    grid_report::write(&grid, &runs, &report, &command)
 }
 
 /// Takes one run from its stage to done.

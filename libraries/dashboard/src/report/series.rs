@@ -150,4 +150,15 @@ mod tests {
         assert!(close(&smooth(&points, 1), &points));
         assert!(smooth(&[], 5).is_empty());
     }
+
+    #[test]
+    fn binning_twice_at_the_same_width_changes_nothing() {
+        // The grid's records keep curves binned (`launch::grid_report`) and bin them again.
+        let points: Vec<(f64, f64)> = (0..500)
+            .map(|i| (i as f64 * 7.3, (i % 13) as f64))
+            .collect();
+        let once = binned(&points, 100.0);
+        assert_eq!(binned(&once, 100.0), once);
+        assert_ne!(binned(&once, 150.0), once);
+    }
 }
