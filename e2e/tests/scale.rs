@@ -107,3 +107,58 @@ fn a_checkpoint_that_cannot_serve_is_refused_before_anything_is_spawned() {
         String::from_utf8_lossy(&fits.stderr)
     );
 }
+
+/// The main job's command (`scripts/main.sh`): one table of every entry on the same episodes, the
+/// paper's row below, and none of the evaluations' episode lines before it (they are in each
+/// row's result file).
+#[test]
+fn the_main_jobs_comparison_prints_one_table_of_its_entries() {
+    let scratch = Scratch::new("compare");
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data");
+    let out = Command::new(bin_dir().join("swarmbridge"))
+        .args([
+            "compare",
+            "approach-a-demo",
+            "slot",
+            "random",
+            "--episodes",
+            "2",
+        ])
+        .arg("--data")
+        .arg(&data)
+        .arg("--log-dir")
+        .arg(scratch.0.join("logs"))
+        .output()
+        .unwrap_or_else(|e| panic!("running swarmbridge: {e}"));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows: Vec<&str> = stdout.lines().filter(|l| l.starts_with("| ")).collect();
+    let names: Vec<&str> = rows
+        .iter()
+        .filter_map(|r| r.split('|').nth(1).map(str::trim))
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "Experiment",
+            "approach-a-demo",
+            "slot",
+            "random",
+            "paper: approach A"
+        ],
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("on the same 2 evaluation episodes"),
+        "{stdout}"
+    );
+    // An episode line is `arena  0 episode   1: coverage …` (`runs::run_swarm`).
+    assert!(
+        !stdout.lines().any(|l| l.starts_with("arena ")),
+        "episode lines printed:\n{stdout}"
+    );
+}

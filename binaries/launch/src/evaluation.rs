@@ -11,7 +11,7 @@ use swarmbridge_qnet::QNetConfig;
 use swarmbridge_task::ObservationLayout;
 
 use crate::Refused;
-use crate::runs::{RunSummary, describe, run_swarm};
+use crate::runs::{Echo, RunSummary, describe, run_swarm};
 use crate::swarm::{Security, SwarmSpec};
 
 /// The evaluation variant of a training experiment: greedy learned policy, filter on, `episodes`
@@ -48,15 +48,40 @@ pub fn evaluation_of(training: &Experiment, episodes: usize) -> Result<Experimen
     Ok(e)
 }
 
+/// How an evaluation's swarm runs.
+#[derive(Debug, Clone)]
+pub struct EvalSwarm {
+    /// Where its processes' logs and the world's result file go.
+    pub log_dir: PathBuf,
+    /// Transport lease of every process, ms.
+    pub lease_ms: u64,
+    /// Extra arguments of the world (recording, live view).
+    pub world_args: Vec<String>,
+    /// How the swarm is secured.
+    pub security: Security,
+    /// What it prints as episodes end.
+    pub echo: Echo,
+}
+
+impl EvalSwarm {
+    /// Logs in `log_dir`, `lease_ms`, `security`, a line per episode, no extra world arguments.
+    pub fn new(log_dir: PathBuf, lease_ms: u64, security: Security) -> Self {
+        Self {
+            log_dir,
+            lease_ms,
+            world_args: Vec::new(),
+            security,
+            echo: Echo::Episodes,
+        }
+    }
+}
+
 /// Evaluates the checkpoint in `checkpoint` of a training experiment through the full swarm.
 pub async fn evaluate(
     training: &Experiment,
     checkpoint: &Path,
     episodes: usize,
-    log_dir: PathBuf,
-    lease_ms: u64,
-    world_args: Vec<String>,
-    security: Security,
+    swarm: EvalSwarm,
 ) -> Result<RunSummary> {
     let state = swarmbridge_qnet::checkpoint::load_state(checkpoint)
         .with_context(|| format!("{} is not a checkpoint directory", checkpoint.display()))?;
@@ -76,15 +101,7 @@ pub async fn evaluate(
     let experiment = evaluation_of(training, episodes)?;
     let agent_args = vec!["--checkpoint".to_owned(), checkpoint.display().to_string()];
     eprintln!("evaluating {}", checkpoint.display());
-    run_evaluation(
-        &experiment,
-        agent_args,
-        log_dir,
-        lease_ms,
-        world_args,
-        security,
-    )
-    .await
+    run_evaluation(&experiment, agent_args, swarm).await
 }
 
 /// Runs `policy` (the slot heuristic, random: a reference) on the evaluation episodes of a
@@ -93,21 +110,11 @@ pub async fn evaluate_reference(
     training: &Experiment,
     policy: PolicyKind,
     episodes: usize,
-    log_dir: PathBuf,
-    lease_ms: u64,
-    security: Security,
+    swarm: EvalSwarm,
 ) -> Result<RunSummary> {
     let mut experiment = evaluation_of(training, episodes)?;
     experiment.policy = policy;
-    let mut summary = run_evaluation(
-        &experiment,
-        Vec::new(),
-        log_dir,
-        lease_ms,
-        Vec::new(),
-        security,
-    )
-    .await?;
+    let mut summary = run_evaluation(&experiment, Vec::new(), swarm).await?;
     summary.experiment = format!("{policy:?}").to_lowercase();
     Ok(summary)
 }
@@ -115,13 +122,17 @@ pub async fn evaluate_reference(
 async fn run_evaluation(
     experiment: &Experiment,
     agent_args: Vec<String>,
-    log_dir: PathBuf,
-    lease_ms: u64,
-    world_args: Vec<String>,
-    security: Security,
+    swarm: EvalSwarm,
 ) -> Result<RunSummary> {
     let design = experiment.design()?;
     design.check_assumption1(experiment.task.radio_range_m())?;
+    let EvalSwarm {
+        log_dir,
+        lease_ms,
+        world_args,
+        security,
+        echo,
+    } = swarm;
     let file = log_dir.join("eval-experiment.toml");
     experiment.write_self_contained(&file)?;
     let episodes = experiment.run.episodes;
@@ -138,7 +149,7 @@ async fn run_evaluation(
         experiment.policy,
         spec.log_dir.display()
     );
-    let mut summary = run_swarm(&spec, episodes, false).await?;
+    let mut summary = run_swarm(&spec, episodes, echo).await?;
     summary.experiment.clone_from(&experiment.name);
     Ok(summary)
 }

@@ -566,8 +566,10 @@ mod tests {
         use swarmbridge_experiment::{Experiment, RunDir};
         let report = std::env::temp_dir().join(format!("sb-grid-record-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&report);
-        let mut experiment = Experiment::default();
-        experiment.name = "a".to_owned();
+        let experiment = Experiment {
+            name: "a".to_owned(),
+            ..Experiment::default()
+        };
         let grid_run = |seed| GridRun {
             experiment: seeded(&experiment, seed),
             seed,

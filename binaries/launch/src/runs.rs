@@ -136,14 +136,27 @@ pub fn describe(experiment: &Experiment) -> String {
     )
 }
 
+/// What a run prints while its episodes end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Echo {
+    /// A line per episode on stdout (the run's record when it is the command's output), and a
+    /// progress bar on a terminal.
+    Episodes,
+    /// Only the progress bar: for a command whose output is a table of many runs, whose episodes
+    /// are in each run's result file.
+    Progress,
+    /// Nothing.
+    Nothing,
+}
+
 /// Runs a swarm to completion and returns its summary.
 ///
 /// The summary is the world's own result file ([`Swarm::world_result`]), read once the world
 /// has exited cleanly: the bus only carries progress.
-pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<RunSummary> {
+pub async fn run_swarm(spec: &SwarmSpec, total: usize, echo: Echo) -> Result<RunSummary> {
     let mut swarm = Swarm::spawn(spec).await?;
     let result = swarm.world_result();
-    let bar = if quiet {
+    let bar = if echo == Echo::Nothing {
         ProgressBar::hidden()
     } else {
         ProgressBar::new(total as u64)
@@ -173,7 +186,7 @@ pub async fn run_swarm(spec: &SwarmSpec, total: usize, quiet: bool) -> Result<Ru
         match event {
             Ok(SwarmEvent::Episodes(list)) => {
                 for e in list {
-                    if !quiet {
+                    if echo == Echo::Episodes {
                         // suspend, not println: println prints nothing when the bar is hidden
                         // (output not a terminal), and the episode lines are the run's record.
                         bar.suspend(|| println!(

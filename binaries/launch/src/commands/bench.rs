@@ -38,7 +38,7 @@ use swarmbridge_trust::{Credentials, Deployment, Identity, config_file};
 use tokio::process::{Child, Command};
 use zenoh::query::ConsolidationMode;
 
-use crate::runs::run_swarm;
+use crate::runs::{Echo, run_swarm};
 use crate::swarm::{Security, SwarmSpec, spawn_logged};
 
 /// Arguments of `swarmbridge bench`.
@@ -493,7 +493,7 @@ async fn through_processes(
         dir.join(format!("{}-{security:?}", experiment.name)),
     )?;
     spec.security = security.clone();
-    let summary = run_swarm(&spec, experiment.run.episodes, true).await?;
+    let summary = run_swarm(&spec, experiment.run.episodes, Echo::Nothing).await?;
     if summary.safety_violations != 0 {
         bail!(
             "{} safety violations in the benchmark run",

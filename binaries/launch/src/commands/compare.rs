@@ -13,7 +13,8 @@ use swarmbridge_dashboard::report::markdown_table;
 use swarmbridge_experiment::{Experiment, PolicyKind};
 
 use crate::claims::PAPER;
-use crate::evaluation::{evaluate, evaluate_reference};
+use crate::evaluation::{EvalSwarm, evaluate, evaluate_reference};
+use crate::runs::Echo;
 use crate::runs::SecurityArgs;
 
 /// Arguments of `swarmbridge compare`.
@@ -88,7 +89,10 @@ pub async fn run(args: &Args) -> Result<()> {
     };
     let mut rows = Vec::with_capacity(entries.len());
     for (entry, text) in entries.iter().zip(&args.entries) {
-        let log_dir = logs.join(text);
+        let swarm = EvalSwarm {
+            echo: Echo::Progress,
+            ..EvalSwarm::new(logs.join(text), args.lease_ms, args.security.security())
+        };
         let summary = match entry {
             Entry::Shipped(name) => {
                 let mut training = Experiment::load(&experiment_of(name))?;
@@ -96,27 +100,10 @@ pub async fn run(args: &Args) -> Result<()> {
                 training.learning.eval_seed = episodes_of.learning.eval_seed;
                 training.run.arenas = episodes_of.run.arenas;
                 let checkpoint = args.data.join("checkpoints").join(name);
-                evaluate(
-                    &training,
-                    &checkpoint,
-                    args.episodes,
-                    log_dir,
-                    args.lease_ms,
-                    Vec::new(),
-                    args.security.security(),
-                )
-                .await?
+                evaluate(&training, &checkpoint, args.episodes, swarm).await?
             }
             Entry::Reference(policy) => {
-                evaluate_reference(
-                    &episodes_of,
-                    *policy,
-                    args.episodes,
-                    log_dir,
-                    args.lease_ms,
-                    args.security.security(),
-                )
-                .await?
+                evaluate_reference(&episodes_of, *policy, args.episodes, swarm).await?
             }
         };
         rows.push(summary.table_row(text.clone()));

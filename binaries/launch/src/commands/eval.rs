@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use swarmbridge_experiment::Experiment;
 
-use crate::evaluation::evaluate;
+use crate::evaluation::{EvalSwarm, evaluate};
 use crate::runs::{Output, print_row};
 
 /// Arguments of `swarmbridge eval`.
@@ -30,16 +30,15 @@ pub struct Args {
 pub async fn run(args: &Args) -> Result<()> {
     let training = Experiment::load(&args.experiment)?;
     let log_dir = args.output.log_dir_or_default("eval")?;
-    let summary = evaluate(
-        &training,
-        &args.checkpoint,
-        args.episodes,
-        log_dir,
-        args.output.lease_ms,
-        args.output.world_args()?,
-        args.output.security.security(),
-    )
-    .await?;
+    let swarm = EvalSwarm {
+        world_args: args.output.world_args()?,
+        ..EvalSwarm::new(
+            log_dir,
+            args.output.lease_ms,
+            args.output.security.security(),
+        )
+    };
+    let summary = evaluate(&training, &args.checkpoint, args.episodes, swarm).await?;
     print_row(&summary);
     args.output.write(&summary)
 }

@@ -17,7 +17,7 @@ use swarmbridge_experiment::{Experiment, RunDir};
 use swarmbridge_qnet::checkpoint;
 
 use crate::claims::Approaches;
-use crate::evaluation::evaluate;
+use crate::evaluation::{EvalSwarm, evaluate};
 use crate::grid_report;
 use crate::runs::{SecurityArgs, print_row};
 use crate::swarm::stop_signals;
@@ -312,10 +312,7 @@ async fn complete(r: &GridRun, grid: &Grid, args: &Args) -> Result<()> {
             &r.dir.load_experiment()?,
             &r.dir.checkpoint(),
             grid.eval_episodes,
-            r.dir.eval_logs(),
-            args.lease_ms,
-            Vec::new(),
-            args.security.security(),
+            EvalSwarm::new(r.dir.eval_logs(), args.lease_ms, args.security.security()),
         )
         .await?;
         print_row(&summary);

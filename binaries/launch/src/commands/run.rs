@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use swarmbridge_experiment::Experiment;
 
-use crate::runs::{Output, describe, run_swarm};
+use crate::runs::{Echo, Output, describe, run_swarm};
 use crate::swarm::SwarmSpec;
 
 /// Arguments of `swarmbridge run`.
@@ -42,7 +42,7 @@ pub async fn run(args: &Args) -> Result<()> {
         describe(&experiment),
         spec.log_dir.display()
     );
-    let mut summary = run_swarm(&spec, total, false).await?;
+    let mut summary = run_swarm(&spec, total, Echo::Episodes).await?;
     summary.experiment.clone_from(&experiment.name);
     println!(
         "episodes {}  coverage {:.2} ± {:.2} %  interventions {:.2} ± {:.2}  safety violations {}  \

@@ -19,8 +19,8 @@ use swarmbridge_sim::ReferenceRunner;
 use swarmbridge_task::config::TaskConfig;
 use swarmbridge_task::policy::{RandomPolicy, SlotHeuristic};
 
-use crate::evaluation::{evaluate, evaluate_reference, evaluation_of};
-use crate::runs::{RunSummary, SecurityArgs};
+use crate::evaluation::{EvalSwarm, evaluate, evaluate_reference, evaluation_of};
+use crate::runs::{Echo, RunSummary, SecurityArgs};
 
 /// Arguments of `swarmbridge scale`.
 #[derive(Debug, clap::Args)]
@@ -274,28 +274,19 @@ pub async fn run(args: &Args) -> Result<()> {
                 .with_context(|| format!("creating {}", log_dir.display()))?;
             let (summary, own) = match (policy, &args.checkpoint) {
                 (PolicyKind::Learned, Some(checkpoint)) => {
-                    let s = evaluate(
-                        &experiment,
-                        checkpoint,
-                        args.episodes,
-                        log_dir,
-                        args.lease_ms,
-                        Vec::new(),
-                        security.clone(),
-                    )
-                    .await?;
+                    let swarm = EvalSwarm {
+                        echo: Echo::Progress,
+                        ..EvalSwarm::new(log_dir, args.lease_ms, security.clone())
+                    };
+                    let s = evaluate(&experiment, checkpoint, args.episodes, swarm).await?;
                     (s, None)
                 }
                 _ => {
-                    let s = evaluate_reference(
-                        &experiment,
-                        policy,
-                        args.episodes,
-                        log_dir,
-                        args.lease_ms,
-                        security.clone(),
-                    )
-                    .await?;
+                    let swarm = EvalSwarm {
+                        echo: Echo::Progress,
+                        ..EvalSwarm::new(log_dir, args.lease_ms, security.clone())
+                    };
+                    let s = evaluate_reference(&experiment, policy, args.episodes, swarm).await?;
                     (s, Some(in_process(&experiment, policy, args.episodes)?))
                 }
             };

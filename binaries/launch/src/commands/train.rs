@@ -7,7 +7,7 @@ use anyhow::{Result, bail};
 use swarmbridge_experiment::{Experiment, RunDir};
 use swarmbridge_qnet::checkpoint;
 
-use crate::evaluation::evaluate;
+use crate::evaluation::{EvalSwarm, evaluate};
 use crate::runs::{SecurityArgs, print_row};
 use crate::training::{create, train};
 
@@ -70,10 +70,7 @@ pub async fn run(args: &Args) -> Result<()> {
             &experiment,
             &run_dir.checkpoint(),
             args.eval_episodes,
-            run_dir.eval_logs(),
-            args.lease_ms,
-            Vec::new(),
-            args.security.security(),
+            EvalSwarm::new(run_dir.eval_logs(), args.lease_ms, args.security.security()),
         )
         .await?;
         print_row(&summary);
