@@ -273,7 +273,7 @@ fn a_curriculum_widens_the_arena_as_the_own_episodes_fill_its_windows() {
 /// change a float32 weight) bridged 0.12 %, as the untrained network, and the assertion fails:
 /// that is the gradient step disabled (checked, docs/RESULTS.md).
 #[test]
-#[ignore = "holds in 5 of the 6 runs seen, not in all: 0.34 % against 0.12 % once in scripts/test.sh beside a training (docs/RESULTS.md, Tests of the learning)"]
+#[ignore = "holds in 6 of the 7 runs seen, not in all: 0.34 % against 0.12 % once in scripts/test.sh beside a training (docs/RESULTS.md, Tests of the learning)"]
 fn a_short_training_makes_the_greedy_policy_bridge() {
     let untrained = greedy_coverage_after("learns-untrained", LEARNS_STARTS);
     let trained = greedy_coverage_after("learns", 8_000);
