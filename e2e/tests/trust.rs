@@ -37,8 +37,18 @@ use swarmbridge_trust::{Credentials, Deployment, Identity};
 /// Where a forged grant says its granter is: far from everything.
 const FAR: [f64; 2] = [12_345.0, 12_345.0];
 
-const EXPERIMENT: &str = "name = \"trust\"\npolicy = \"slot\"\n[run]\narenas = 2\nepisodes = 8\n\
-                          [task]\nagents = 3\n";
+/// Episodes of the attacked swarm. Enough that its flight outlasts the rogue's joining and the
+/// two episodes it waits for before the shutdown, with a margin: the insecure swarm, which the
+/// shutdown must stop, once flew all of 8 episodes first, with the three tests' swarms and a
+/// training sharing two cores.
+const EPISODES: usize = 32;
+
+fn experiment() -> String {
+    format!(
+        "name = \"trust\"\npolicy = \"slot\"\n[run]\narenas = 2\nepisodes = {EPISODES}\n\
+         [task]\nagents = 3\n"
+    )
+}
 
 /// A Zenoh configuration that joins the swarm at `seed` with `credentials`' `identity` (or over
 /// plain TCP without credentials).
@@ -238,7 +248,7 @@ async fn attacked(
     rogue: Option<&Credentials>,
     witness_credentials: Option<&Credentials>,
 ) -> Outcome {
-    let file = scratch.experiment("trust", EXPERIMENT);
+    let file = scratch.experiment("trust", &experiment());
     let spec = SwarmSpec {
         security,
         ..scratch.spec(file, 3)
@@ -318,7 +328,7 @@ async fn an_insider_speaking_as_another_identity_is_refused() {
         run.finished,
         "the swarm did not finish: the forged shutdown stopped it, or it failed"
     );
-    assert_eq!(run.episodes.len(), 8, "every episode finished");
+    assert_eq!(run.episodes.len(), EPISODES, "every episode finished");
     assert_eq!(
         violations(&run.episodes),
         (0, 0),
@@ -337,12 +347,12 @@ async fn an_outsider_cannot_join() {
     let security = Security::Credentials(ours.dir().to_owned());
     let run = attacked(&scratch, security, Some(&theirs), Some(&ours)).await;
     assert!(run.finished);
-    assert_eq!(run.episodes.len(), 8);
+    assert_eq!(run.episodes.len(), EPISODES);
     assert_eq!(violations(&run.episodes), (0, 0));
     assert_eq!(run.reached, 0);
     // Nor over plain TCP (a QUIC listener takes no plain link).
     let run = attacked(&scratch, Security::Fresh, None, None).await;
-    assert!(run.finished && run.episodes.len() == 8);
+    assert!(run.finished && run.episodes.len() == EPISODES);
     assert_eq!(violations(&run.episodes), (0, 0));
 }
 
@@ -353,8 +363,18 @@ async fn an_outsider_cannot_join() {
 async fn without_security_the_redirect_and_the_shutdown_succeed() {
     let scratch = Scratch::new("trust-insecure");
     let run = attacked(&scratch, Security::Insecure, None, None).await;
-    assert!(!run.finished, "the forged shutdown stopped the swarm");
-    assert!(run.episodes.len() < 8, "{} episodes", run.episodes.len());
+    assert!(
+        !run.finished,
+        "the forged shutdown should have stopped the swarm: it flew all {} episodes, {} \
+         shutdowns reached the witness",
+        run.episodes.len(),
+        run.reached_by_kind.shutdowns.load(Ordering::Relaxed)
+    );
+    assert!(
+        run.episodes.len() < EPISODES,
+        "{} episodes",
+        run.episodes.len()
+    );
     let (violations, collisions) = violations(&run.episodes);
     assert!(
         violations > 0 && collisions > 0,
