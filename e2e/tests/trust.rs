@@ -37,10 +37,10 @@ use swarmbridge_trust::{Credentials, Deployment, Identity};
 /// Where a forged grant says its granter is: far from everything.
 const FAR: [f64; 2] = [12_345.0, 12_345.0];
 
-/// Episodes of the attacked swarm. Enough that its flight outlasts the rogue's joining and the
-/// two episodes it waits for before the shutdown, with a margin: the insecure swarm, which the
-/// shutdown must stop, once flew all of 8 episodes first, with the three tests' swarms and a
-/// training sharing two cores.
+/// Episodes of the attacked swarm: its flight must outlast the rogue's joining and the two
+/// episodes the rogue waits for before its shutdown by a wide margin, or the insecure swarm, which
+/// the shutdown must stop, can finish first on a loaded machine (the three tests' swarms run at
+/// once) and the negative control fails for the wrong reason.
 const EPISODES: usize = 32;
 
 fn experiment() -> String {

@@ -93,8 +93,9 @@ pub fn record_path(report: &Path, run: &str) -> std::path::PathBuf {
 pub fn record(run: &GridRun, report: &Path) -> Result<RunFigures> {
     let figures = gather(run)?;
     let path = record_path(report, &run_name(&run.experiment.name, run.seed));
-    let dir = report.join(RECORDS);
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
     let json = serde_json::to_string_pretty(&figures).context("encoding a run's record")?;
     std::fs::write(&path, json + "\n").with_context(|| format!("writing {}", path.display()))?;
     Ok(figures)
