@@ -136,6 +136,7 @@ pub async fn run(
     for r in &mut runners {
         r.start(experiment, &mut events);
     }
+    let mut stop = false;
     loop {
         if !realtime {
             advance_lockstep(
@@ -145,6 +146,13 @@ pub async fn run(
                 &mut events,
                 &mut reports,
             );
+        }
+        // Asked between rounds too, not only when the loop waits: with every agent released the
+        // round above needs no reply and flies the rest of the run at once, so a shutdown that
+        // came meanwhile would otherwise lose to `Done`.
+        if stop || matches!(control.try_recv(), Some((_, Control::Shutdown))) {
+            tracing::info!("shutdown requested");
+            return recorder.map_or(Ok(()), |r| r.finish(&mut runners));
         }
         if let Some(r) = &mut recorder {
             r.write(&mut runners)?;
@@ -240,10 +248,7 @@ pub async fn run(
                 }
             }
             command = control.recv() => {
-                if matches!(command, Some((_, Control::Shutdown)) | None) {
-                    tracing::info!("shutdown requested");
-                    return recorder.map_or(Ok(()), |r| r.finish(&mut runners));
-                }
+                stop = matches!(command, Some((_, Control::Shutdown)) | None);
             }
             () = sleep_until(wait_until) => {
                 for i in liveness.expire(now_us()) {
