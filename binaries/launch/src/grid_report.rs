@@ -101,9 +101,10 @@ pub fn record(run: &GridRun, report: &Path) -> Result<RunFigures> {
     Ok(figures)
 }
 
-/// The record of `run` in the report `report`, if there is one; an error if it is unreadable or
-/// is another run's.
-pub fn recorded(run: &GridRun, report: &Path) -> Result<Option<RunFigures>> {
+/// The record of `run` in the report `report`, if there is one; an error if it is unreadable, is
+/// another run's, or is of another setting (environment steps, evaluation episodes) than the
+/// grid's now: a record counts its run as done, so a stale one would stand for a run never made.
+pub fn recorded(run: &GridRun, eval_episodes: usize, report: &Path) -> Result<Option<RunFigures>> {
     let path = record_path(report, &run_name(&run.experiment.name, run.seed));
     let text = match std::fs::read_to_string(&path) {
         Ok(text) => text,
@@ -122,6 +123,18 @@ pub fn recorded(run: &GridRun, report: &Path) -> Result<Option<RunFigures>> {
             run.seed
         );
     }
+    let asked = (run.experiment.learning.env_steps, eval_episodes);
+    if (figures.env_steps, figures.eval.episodes) != asked {
+        bail!(
+            "{} records {} environment steps and {} evaluation episodes, the grid asks for {} and \
+             {}: delete the record to make the run again",
+            path.display(),
+            figures.env_steps,
+            figures.eval.episodes,
+            asked.0,
+            asked.1
+        );
+    }
     Ok(Some(figures))
 }
 
@@ -133,7 +146,7 @@ pub fn write(grid: &Grid, runs: &[GridRun], out: &Path, command: &str) -> Result
     for r in runs {
         if Stage::of(&r.dir) == Stage::Done {
             figures.push(record(r, out)?);
-        } else if let Some(f) = recorded(r, out)? {
+        } else if let Some(f) = recorded(r, grid.eval_episodes, out)? {
             figures.push(f);
         }
     }
@@ -562,7 +575,7 @@ mod tests {
     }
 
     #[test]
-    fn a_record_is_read_back_for_its_own_run_only() {
+    fn a_record_is_read_back_for_its_own_run_and_setting_only() {
         use crate::commands::grid::seeded;
         use swarmbridge_experiment::{Experiment, RunDir};
         let report = std::env::temp_dir().join(format!("sb-grid-record-{}", std::process::id()));
@@ -571,23 +584,40 @@ mod tests {
             name: "a".to_owned(),
             ..Experiment::default()
         };
-        let grid_run = |seed| GridRun {
-            experiment: seeded(&experiment, seed),
-            seed,
-            dir: RunDir::new(report.join("no-such-run")),
-        };
-        assert_eq!(recorded(&grid_run(2), &report).unwrap(), None);
         let figures = run("a", 2, 50.0);
+        let grid_run = |seed, env_steps| {
+            let mut experiment = seeded(&experiment, seed);
+            experiment.learning.env_steps = env_steps;
+            GridRun {
+                experiment,
+                seed,
+                dir: RunDir::new(report.join("no-such-run")),
+            }
+        };
+        let (steps, episodes) = (figures.env_steps, figures.eval.episodes);
+        assert_eq!(
+            recorded(&grid_run(2, steps), episodes, &report).unwrap(),
+            None
+        );
         std::fs::create_dir_all(report.join(RECORDS)).unwrap();
         let json = serde_json::to_string_pretty(&figures).unwrap();
         std::fs::write(record_path(&report, "a-s2"), &json).unwrap();
-        assert_eq!(recorded(&grid_run(2), &report).unwrap(), Some(figures));
-        // Negative control: the same file under another run's name is refused, not counted.
+        assert_eq!(
+            recorded(&grid_run(2, steps), episodes, &report).unwrap(),
+            Some(figures)
+        );
+        // Negative controls: the record of a grid with other steps or evaluation episodes, and
+        // the same file under another run's name, are refused, not counted.
+        let e = recorded(&grid_run(2, 2 * steps), episodes, &report).unwrap_err();
+        assert!(e.to_string().contains("delete the record"), "{e}");
+        assert!(recorded(&grid_run(2, steps), episodes + 1, &report).is_err());
         std::fs::write(record_path(&report, "a-s3"), &json).unwrap();
-        let e = recorded(&grid_run(3), &report).unwrap_err().to_string();
+        let e = recorded(&grid_run(3, steps), episodes, &report)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("record of a seed 2"), "{e}");
         std::fs::write(record_path(&report, "a-s3"), "{").unwrap();
-        assert!(recorded(&grid_run(3), &report).is_err());
+        assert!(recorded(&grid_run(3, steps), episodes, &report).is_err());
         std::fs::remove_dir_all(&report).unwrap();
     }
 

@@ -250,7 +250,8 @@ pub async fn run(args: &Args) -> Result<()> {
     let mut recorded = Vec::with_capacity(runs.len());
     for r in &runs {
         let stage = Stage::of(&r.dir);
-        let is_recorded = stage != Stage::Done && grid_report::recorded(r, &report)?.is_some();
+        let is_recorded = stage != Stage::Done
+            && grid_report::recorded(r, grid.eval_episodes, &report)?.is_some();
         if is_recorded {
             eprintln!(
                 "{}: done (recorded in {})",
