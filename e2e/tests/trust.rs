@@ -375,6 +375,12 @@ async fn without_security_the_redirect_and_the_shutdown_succeed() {
         "{} episodes",
         run.episodes.len()
     );
+    // The world itself heard it: agents that leave are released, and a world that missed the
+    // shutdown would fly the rest of the run without them and report it finished.
+    assert!(
+        scratch.log("world").contains("shutdown requested"),
+        "the world did not stop on the forged shutdown"
+    );
     let (violations, collisions) = violations(&run.episodes);
     assert!(
         violations > 0 && collisions > 0,
