@@ -243,7 +243,7 @@ fn a_curriculum_widens_the_arena_as_the_own_episodes_fill_its_windows() {
     assert!(widened.windows(2).all(|w| w[0] <= w[1]), "{widened:?}");
     assert_eq!(
         state.as_deref().map(str::trim),
-        Some("level = 2\nepisodes = 8\nreached_at = [4, 8]"),
+        Some("level = 2\nepisodes = 8\nreached_at = [4, 8]\nwindow = []"),
         "{world_log}"
     );
     assert!(
@@ -251,10 +251,15 @@ fn a_curriculum_widens_the_arena_as_the_own_episodes_fill_its_windows() {
         "{world_log}"
     );
 
-    let (_scratch, stayed, state, _) = sides("curriculum-control", 100.0);
+    let (scratch, stayed, _, _) = sides("curriculum-control", 100.0);
     assert!(stayed.len() >= 20, "{stayed:?}");
     assert!(stayed.iter().all(|&s| (s - 0.6).abs() < 1e-9), "{stayed:?}");
-    assert_eq!(state, None, "no level reached, nothing saved");
+    // Where it stands is saved all the same: level 0, a full window of its own episodes.
+    let state = swarmbridge_experiment::CurriculumState::load(
+        &RunDir::new(scratch.0.join("run")).curriculum(),
+    )
+    .unwrap();
+    assert_eq!((state.level, state.window.len()), (0, 4), "{state:?}");
 }
 
 /// Learning learns: a short seeded training makes the greedy policy bridge more than the

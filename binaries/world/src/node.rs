@@ -318,9 +318,10 @@ struct Follow<'a> {
 }
 
 impl Follow<'_> {
-    /// Counts the policy's own finished episodes; at a new level, saves it and sets every
-    /// arena's side for its next episode.
+    /// Counts the policy's own finished episodes and saves where the curriculum stands (its
+    /// window too, for a resume); at a new level, sets every arena's side for its next episode.
     fn follow(&mut self, reports: &[EpisodeReport], runners: &mut [ArenaRunner]) -> Result<()> {
+        let counted = self.curriculum.state().episodes;
         let mut advanced = false;
         for r in reports {
             if !self
@@ -330,15 +331,18 @@ impl Follow<'_> {
                 advanced |= self.curriculum.record(r.arena_side, r.coverage);
             }
         }
+        let state = self.curriculum.state();
+        if state.episodes != counted {
+            state.save(self.path)?;
+        }
         if advanced {
-            let (state, side) = (self.curriculum.state(), self.curriculum.side());
+            let side = self.curriculum.side();
             tracing::info!(
                 level = state.level,
                 side,
                 own_episodes = state.episodes,
                 "curriculum: the next level"
             );
-            state.save(self.path)?;
             for r in runners {
                 r.set_side(side)?;
             }

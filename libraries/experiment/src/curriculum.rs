@@ -86,6 +86,11 @@ pub struct CurriculumState {
     pub episodes: u64,
     /// For each level reached after the first, the value of `episodes` when it was.
     pub reached_at: Vec<u64>,
+    /// The coverage (%) of the current level's last own episodes, oldest first, at most
+    /// `window` of them: saved so that a resumed training goes on filling the window it had, as
+    /// an uninterrupted one would (absent in a state saved only when a level was reached).
+    #[serde(default)]
+    pub window: VecDeque<f64>,
 }
 
 impl CurriculumState {
@@ -127,22 +132,19 @@ pub struct Curriculum {
     config: CurriculumConfig,
     task_side: f64,
     state: CurriculumState,
-    window: VecDeque<f64>,
 }
 
 impl Curriculum {
     /// The curriculum `config` of a task of side `task_side`, continuing from `state`.
-    pub fn new(config: CurriculumConfig, task_side: f64, state: CurriculumState) -> Self {
-        let window = VecDeque::with_capacity(config.window);
-        let state = CurriculumState {
-            level: state.level.min(config.levels),
-            ..state
-        };
+    pub fn new(config: CurriculumConfig, task_side: f64, mut state: CurriculumState) -> Self {
+        state.level = state.level.min(config.levels);
+        while state.window.len() > config.window {
+            state.window.pop_front();
+        }
         Self {
             config,
             task_side,
             state,
-            window,
         }
     }
 
@@ -164,18 +166,19 @@ impl Curriculum {
         if self.state.level >= self.config.levels || (side - self.side()).abs() > 1e-9 {
             return false;
         }
-        self.state.episodes += 1;
-        self.window.push_back(coverage_pct);
-        if self.window.len() > self.config.window {
-            self.window.pop_front();
+        let state = &mut self.state;
+        state.episodes += 1;
+        state.window.push_back(coverage_pct);
+        if state.window.len() > self.config.window {
+            state.window.pop_front();
         }
-        let mean = self.window.iter().sum::<f64>() / self.window.len() as f64;
-        if self.window.len() < self.config.window || mean < self.config.advance_at_pct {
+        let mean = state.window.iter().sum::<f64>() / state.window.len() as f64;
+        if state.window.len() < self.config.window || mean < self.config.advance_at_pct {
             return false;
         }
-        self.state.level += 1;
-        self.state.reached_at.push(self.state.episodes);
-        self.window.clear();
+        state.level += 1;
+        state.reached_at.push(state.episodes);
+        state.window.clear();
         true
     }
 
@@ -243,6 +246,41 @@ mod tests {
         assert_eq!(c.state().episodes, 1000);
     }
 
+    /// A curriculum saved part-way through a window and resumed advances where the uninterrupted
+    /// one does; the negative control, a state of the same level without its window (as saved
+    /// only at a level's start), has to fill a window afresh.
+    #[test]
+    fn a_resumed_curriculum_goes_on_filling_its_window() {
+        let mut uninterrupted = Curriculum::new(config(), 1.0, CurriculumState::default());
+        for _ in 0..3 {
+            assert!(!uninterrupted.record(0.6, 90.0));
+        }
+        let text = toml::to_string(uninterrupted.state()).unwrap();
+        let saved: CurriculumState = toml::from_str(&text).unwrap();
+        assert_eq!(saved.window.len(), 3);
+        let mut resumed = Curriculum::new(config(), 1.0, saved.clone());
+        assert!(uninterrupted.record(0.6, 90.0));
+        assert!(
+            resumed.record(0.6, 90.0),
+            "the fourth episode fills the window"
+        );
+        assert_eq!(resumed.state(), uninterrupted.state());
+
+        let mut forgetful = Curriculum::new(
+            config(),
+            1.0,
+            CurriculumState {
+                window: VecDeque::new(),
+                ..saved
+            },
+        );
+        assert!(!forgetful.record(0.6, 90.0), "one episode is not a window");
+        // A state written before windows were saved reads as one without its window.
+        let old: CurriculumState =
+            toml::from_str("level = 1\nepisodes = 8\nreached_at = [4]\n").unwrap();
+        assert_eq!((old.level, old.window.len()), (1, 0));
+    }
+
     /// A resumed curriculum starts at its saved level; the last level is the task's side and
     /// counts nothing more.
     #[test]
@@ -258,6 +296,7 @@ mod tests {
             level: 2,
             episodes: 800,
             reached_at: vec![300, 800],
+            window: VecDeque::new(),
         };
         state.save(&path).unwrap();
         let loaded = CurriculumState::load(&path).unwrap();
