@@ -273,6 +273,10 @@ pub async fn run(args: &Args) -> Result<()> {
             if recorded[i] {
                 continue;
             }
+            // A run done already (said above) has nothing to run; `write` records it.
+            if Stage::of(&r.dir) == Stage::Done {
+                continue;
+            }
             eprintln!(
                 "grid: run {} of {}: {} seed {}",
                 i + 1,
