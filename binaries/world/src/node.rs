@@ -5,7 +5,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use swarmbridge_bus::Bus;
+use swarmbridge_bus::{Bus, Inbox};
 use swarmbridge_dashboard::RunSummary;
 use swarmbridge_experiment::{Clock, Curriculum, CurriculumState, Demonstrations, Experiment};
 use swarmbridge_protocol::keys::Keys;
@@ -136,8 +136,17 @@ pub async fn run(
     for r in &mut runners {
         r.start(experiment, &mut events);
     }
+    // Asked around every round, not only when the loop waits: with every agent released a round
+    // needs no reply and flies the rest of the run at once, so a shutdown waiting in the inbox
+    // would otherwise lose to `Done`.
+    let shutdown_waiting =
+        |control: &mut Inbox<Control>| matches!(control.try_recv(), Some((_, Control::Shutdown)));
     let mut stop = false;
     loop {
+        if stop || shutdown_waiting(&mut control) {
+            tracing::info!("shutdown requested");
+            return recorder.map_or(Ok(()), |r| r.finish(&mut runners));
+        }
         if !realtime {
             advance_lockstep(
                 &mut runners,
@@ -146,13 +155,10 @@ pub async fn run(
                 &mut events,
                 &mut reports,
             );
-        }
-        // Asked between rounds too, not only when the loop waits: with every agent released the
-        // round above needs no reply and flies the rest of the run at once, so a shutdown that
-        // came meanwhile would otherwise lose to `Done`.
-        if stop || matches!(control.try_recv(), Some((_, Control::Shutdown))) {
-            tracing::info!("shutdown requested");
-            return recorder.map_or(Ok(()), |r| r.finish(&mut runners));
+            if shutdown_waiting(&mut control) {
+                stop = true;
+                continue;
+            }
         }
         if let Some(r) = &mut recorder {
             r.write(&mut runners)?;
