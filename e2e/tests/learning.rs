@@ -270,18 +270,18 @@ fn a_curriculum_widens_the_arena_as_the_own_episodes_fill_its_windows() {
 /// alone approach-a needs some 200k environment steps to bridge at all here (docs/RESULTS.md),
 /// and even with demonstrations the full task's greedy policy takes off only after 100k. So the
 /// arena is smaller (side 0.6: the agents start nearer the line between the targets, and a policy
-/// part-way to the heuristic's already bridges some steps), and the learner replays its 6,000
+/// part-way to the heuristic's already bridges some steps), and the learner replays its 10,000
 /// environment steps after the first 2,000 twice over (a gradient step every half environment
-/// step: 12,000 of them). The untrained network is the same experiment stopped at `learning_starts`,
+/// step: 20,000 of them). The untrained network is the same experiment stopped at `learning_starts`,
 /// before its first gradient step: its checkpoint holds the initial weights of the same seed.
 /// The same training at a learning rate of 1e-12 (every gradient step taken, each too small to
 /// change a float32 weight) bridged 0.12 %, as the untrained network, and the assertion fails:
-/// that is the gradient step disabled (checked, docs/RESULTS.md).
+/// that is the gradient step disabled (checked at 8,000 steps, docs/RESULTS.md).
 #[test]
-#[ignore = "holds in 6 of the 7 runs seen, not in all: 0.34 % against 0.12 % once in scripts/test.sh beside a training (docs/RESULTS.md, Tests of the learning)"]
+#[ignore = "too few runs to gate on: at 8,000 steps 6 of 7 held (0.34 % against 0.12 % once), at 12,000 4 of 4 (16.2-52.7 %) (docs/RESULTS.md, Tests of the learning)"]
 fn a_short_training_makes_the_greedy_policy_bridge() {
     let untrained = greedy_coverage_after("learns-untrained", LEARNS_STARTS);
-    let trained = greedy_coverage_after("learns", 8_000);
+    let trained = greedy_coverage_after("learns", 12_000);
     eprintln!("greedy coverage: trained {trained:.2} %, untrained {untrained:.2} %");
     assert!(
         trained > untrained + 5.0,
