@@ -88,7 +88,7 @@ pub struct CurriculumState {
     pub reached_at: Vec<u64>,
     /// The coverage (%) of the current level's last own episodes, oldest first, at most
     /// `window` of them: saved so that a resumed training goes on filling the window it had, as
-    /// an uninterrupted one would (absent in a state saved only when a level was reached).
+    /// an uninterrupted one would (absent: empty).
     #[serde(default)]
     pub window: VecDeque<f64>,
 }
@@ -247,8 +247,8 @@ mod tests {
     }
 
     /// A curriculum saved part-way through a window and resumed advances where the uninterrupted
-    /// one does; the negative control, a state of the same level without its window (as saved
-    /// only at a level's start), has to fill a window afresh.
+    /// one does; the negative control, a state of the same level without its window, has to fill
+    /// a window afresh.
     #[test]
     fn a_resumed_curriculum_goes_on_filling_its_window() {
         let mut uninterrupted = Curriculum::new(config(), 1.0, CurriculumState::default());
@@ -275,7 +275,7 @@ mod tests {
             },
         );
         assert!(!forgetful.record(0.6, 90.0), "one episode is not a window");
-        // A state written before windows were saved reads as one without its window.
+        // A state without `window` reads as one whose window is empty.
         let old: CurriculumState =
             toml::from_str("level = 1\nepisodes = 8\nreached_at = [4]\n").unwrap();
         assert_eq!((old.level, old.window.len()), (1, 0));
