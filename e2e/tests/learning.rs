@@ -278,7 +278,7 @@ fn a_curriculum_widens_the_arena_as_the_own_episodes_fill_its_windows() {
 /// change a float32 weight) bridged 0.12 %, as the untrained network, and the assertion fails:
 /// that is the gradient step disabled (checked at 8,000 steps, docs/RESULTS.md).
 #[test]
-#[ignore = "too few runs to gate on: at 8,000 steps 6 of 7 held (0.34 % against 0.12 % once), at 12,000 5 of 5 (16.2-55.1 %) (docs/RESULTS.md, Tests of the learning)"]
+#[ignore = "too few runs to gate on: at 8,000 steps 6 of 7 held (0.34 % against 0.12 % once), at 12,000 6 of 6 (16.2-55.1 %) (docs/RESULTS.md, Tests of the learning)"]
 fn a_short_training_makes_the_greedy_policy_bridge() {
     let untrained = greedy_coverage_after("learns-untrained", LEARNS_STARTS);
     let trained = greedy_coverage_after("learns", 12_000);
