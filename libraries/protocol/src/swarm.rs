@@ -220,6 +220,16 @@ pub enum Report {
     },
 }
 
+impl Report {
+    /// Finished episodes as `Episodes` messages of at most [`MAX_ARENAS`] each: one round ends at
+    /// most one episode per arena, but a world may send the reports of several rounds at once.
+    pub fn episodes(list: &[EpisodeReport]) -> Vec<Report> {
+        list.chunks(MAX_ARENAS)
+            .map(|chunk| Report::Episodes(chunk.to_vec()))
+            .collect()
+    }
+}
+
 /// Launcher → everyone.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Control {
@@ -416,6 +426,37 @@ mod tests {
             events: vec![event(); MAX_ARENAS + 1],
         };
         assert!(encode(&too_many).is_err());
+    }
+
+    #[test]
+    fn any_number_of_episode_reports_goes_out_in_messages_the_codec_takes() {
+        let report = EpisodeReport {
+            arena: 0,
+            episode: 0,
+            coverage: 50.0,
+            interventions: 1,
+            safety_violations: 0,
+            collisions: 0,
+            min_distance_m: 1.3,
+            episode_return: 10.0,
+            decision_steps: 100,
+            arena_side: 1.0,
+        };
+        let many = vec![report; 2 * MAX_ARENAS + 3];
+        // The control: all of them in one message is refused.
+        assert!(encode(&Report::Episodes(many.clone())).is_err());
+        let messages = Report::episodes(&many);
+        assert_eq!(messages.len(), 3);
+        let mut sent = 0;
+        for m in &messages {
+            assert_eq!(decode::<Report>(&encode(m).unwrap()).unwrap(), *m);
+            let Report::Episodes(list) = m else {
+                unreachable!()
+            };
+            sent += list.len();
+        }
+        assert_eq!(sent, 2 * MAX_ARENAS + 3);
+        assert!(Report::episodes(&[]).is_empty());
     }
 
     #[test]
