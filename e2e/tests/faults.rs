@@ -7,7 +7,7 @@
 use std::time::{Duration, Instant};
 
 use swarmbridge_e2e::Scratch;
-use swarmbridge_launch::swarm::{Swarm, SwarmEvent};
+use swarmbridge_launch::swarm::{Swarm, SwarmEvent, WORLD};
 
 fn signal(pid: u32, sig: &str) {
     let ok = std::process::Command::new("kill")
@@ -91,4 +91,68 @@ async fn a_killed_and_a_frozen_agent_stall_nobody_for_longer_than_a_lease() {
         assert!(log.contains("neighbour lost"), "{survivor}: {log}");
         assert!(!log.contains("panicked"), "{survivor}: {log}");
     }
+}
+
+/// A world whose every agent is gone holds its arenas for `agentless_timeout_ms`, then stops the
+/// run unfinished and exits with an error, rather than fly the rest of the run for nobody and
+/// report it finished.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_world_whose_every_agent_is_gone_stops_the_run_unfinished() {
+    const EPISODES: usize = 400;
+    const TIMEOUT: Duration = Duration::from_millis(2000);
+    let scratch = Scratch::new("agentless");
+    let file = scratch.experiment(
+        "e",
+        &format!(
+            "name = \"agentless\"\n[run]\narenas = 2\nepisodes = {EPISODES}\n\
+             agentless_timeout_ms = {}\n",
+            TIMEOUT.as_millis()
+        ),
+    );
+    let mut swarm = Swarm::spawn(&scratch.spec(file, 3)).await.unwrap();
+    let agents: Vec<u32> = swarm
+        .pids()
+        .iter()
+        .filter(|(name, _)| name.starts_with("agent"))
+        .map(|(_, pid)| *pid)
+        .collect();
+    assert_eq!(agents.len(), 3);
+
+    let mut episodes = 0;
+    let mut killed_at: Option<Instant> = None;
+    let mut exited = Vec::new();
+    let (how, success) = loop {
+        match tokio::time::timeout(Duration::from_secs(60), swarm.next())
+            .await
+            .unwrap()
+            .unwrap()
+        {
+            SwarmEvent::Episodes(list) => {
+                episodes += list.len();
+                if killed_at.is_none() {
+                    for &pid in &agents {
+                        signal(pid, "-KILL");
+                    }
+                    killed_at = Some(Instant::now());
+                }
+            }
+            SwarmEvent::Done { .. } => {
+                panic!("a run nobody flew after {episodes} episodes was reported done")
+            }
+            SwarmEvent::Exited { name, how, success } if name == WORLD => break (how, success),
+            SwarmEvent::Exited { name, .. } => exited.push(name),
+        }
+    };
+    let held = killed_at.map(|at| at.elapsed());
+    swarm.shutdown(Duration::from_secs(5)).await.unwrap();
+
+    assert!(!success, "the world {how}");
+    assert_eq!(exited.len(), 3, "{exited:?}");
+    assert!(episodes < EPISODES, "{episodes} episodes");
+    assert!(held.is_some_and(|h| h >= TIMEOUT), "held {held:?}");
+    let world = scratch.log("world");
+    assert!(
+        world.contains("every agent is gone; holding") && world.contains("stops unfinished"),
+        "{world}"
+    );
 }

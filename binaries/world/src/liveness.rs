@@ -4,6 +4,8 @@
 //! (crashed, frozen, cut off) would stop the arenas. It is given `reply_timeout` from its last
 //! sign of life; then it is *silent*: released from every arena (its UAV keeps its setpoint)
 //! until it is heard from again. Liveliness reporting it gone makes it silent at once.
+//! A world whose every agent is silent has nobody to fly for: it notes since when
+//! ([`Liveness::all_silent_since`]) so that it can hold its arenas and give up in time.
 //! Times are microseconds of the caller's monotonic clock.
 
 /// The world's view of every agent's liveness.
@@ -13,6 +15,8 @@ pub struct Liveness {
     /// While the world waits on an agent: since when it has heard nothing from it.
     awaiting_since: Vec<Option<u64>>,
     silent: Vec<bool>,
+    /// Since when every agent has been silent, while all are.
+    all_silent_since: Option<u64>,
 }
 
 impl Liveness {
@@ -22,6 +26,7 @@ impl Liveness {
             timeout_us,
             awaiting_since: vec![None; agents],
             silent: vec![false; agents],
+            all_silent_since: None,
         }
     }
 
@@ -41,23 +46,37 @@ impl Liveness {
             return false;
         };
         *since = still_owes.then_some(now_us);
+        self.all_silent_since = None;
         std::mem::replace(&mut self.silent[agent], false)
     }
 
     /// Liveliness says `agent` is present again: true if it was silent (the caller sends it
     /// events again; what it owed was released with it).
     pub fn back(&mut self, agent: usize) -> bool {
-        self.silent
+        let was = self
+            .silent
             .get_mut(agent)
-            .is_some_and(|silent| std::mem::replace(silent, false))
+            .is_some_and(|silent| std::mem::replace(silent, false));
+        if was {
+            self.all_silent_since = None;
+        }
+        was
     }
 
-    /// `agent` is gone (liveliness) or has been released: not waited for, silent.
-    pub fn lost(&mut self, agent: usize) {
+    /// `agent` is gone (liveliness) or has been released at `now_us`: not waited for, silent.
+    pub fn lost(&mut self, agent: usize, now_us: u64) {
         if let Some(since) = self.awaiting_since.get_mut(agent) {
             *since = None;
             self.silent[agent] = true;
+            if self.silent.iter().all(|&s| s) {
+                self.all_silent_since.get_or_insert(now_us);
+            }
         }
+    }
+
+    /// Since when every agent has been silent, if all are.
+    pub fn all_silent_since(&self) -> Option<u64> {
+        self.all_silent_since
     }
 
     /// When the next awaited agent's time runs out, if any is awaited.
@@ -79,7 +98,7 @@ impl Liveness {
             })
             .collect();
         for &i in &expired {
-            self.lost(i);
+            self.lost(i, now_us);
         }
         expired
     }
@@ -119,17 +138,47 @@ mod tests {
     fn an_agent_liveliness_reports_gone_is_not_waited_for() {
         let mut l = Liveness::new(1, 1_000);
         l.asked(0, 0);
-        l.lost(0);
+        l.lost(0, 0);
         assert_eq!(l.next_deadline(), None);
         assert!(l.expire(5_000).is_empty());
         assert!(l.back(0), "back by liveliness");
         assert!(!l.back(0), "once");
-        l.lost(0);
+        l.lost(0, 5_000);
         assert!(l.heard(0, 6_000, true), "heard from again");
         assert_eq!(l.next_deadline(), Some(7_000));
         // Out-of-range ids (a key naming no agent) change nothing.
         l.asked(9, 0);
-        l.lost(9);
+        l.lost(9, 0);
         assert!(!l.heard(9, 0, true));
+    }
+
+    #[test]
+    fn every_agent_silent_is_noted_from_the_last_one_and_ends_with_any_sign_of_life() {
+        let mut l = Liveness::new(3, 1_000);
+        l.lost(0, 10);
+        l.lost(1, 20);
+        assert_eq!(l.all_silent_since(), None, "agent 2 is still there");
+        l.asked(2, 30);
+        assert_eq!(l.expire(1_030), [2]);
+        assert_eq!(
+            l.all_silent_since(),
+            Some(1_030),
+            "since the last went silent"
+        );
+        l.lost(0, 2_000);
+        assert_eq!(
+            l.all_silent_since(),
+            Some(1_030),
+            "a second loss starts nothing"
+        );
+        assert!(l.back(1));
+        assert_eq!(l.all_silent_since(), None, "back by liveliness");
+        l.lost(1, 3_000);
+        assert_eq!(l.all_silent_since(), Some(3_000));
+        assert!(l.heard(2, 3_500, false));
+        assert_eq!(l.all_silent_since(), None, "a reply");
+        // The control: silence of some is not silence of all.
+        l.lost(1, 4_000);
+        assert_eq!(l.all_silent_since(), None);
     }
 }

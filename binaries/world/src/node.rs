@@ -142,12 +142,38 @@ pub async fn run(
     let shutdown_waiting =
         |control: &mut Inbox<Control>| matches!(control.try_recv(), Some((_, Control::Shutdown)));
     let mut stop = false;
+    let agentless_timeout_us = experiment.run.agentless_timeout_ms.saturating_mul(1000);
+    let mut agentless_told = false;
     loop {
         if stop || shutdown_waiting(&mut control) {
             tracing::info!("shutdown requested");
             return recorder.map_or(Ok(()), |r| r.finish(&mut runners));
         }
-        if !realtime {
+        let agentless = liveness.all_silent_since();
+        if agentless.is_some() != agentless_told {
+            agentless_told = agentless.is_some();
+            if agentless_told {
+                tracing::warn!(
+                    agentless_timeout_ms = experiment.run.agentless_timeout_ms,
+                    "every agent is gone; holding until one is back"
+                );
+            }
+        }
+        if let Some(since) = agentless
+            && now_us().saturating_sub(since) >= agentless_timeout_us
+        {
+            if let Some(r) = recorder {
+                r.finish(&mut runners)?;
+            }
+            let steps: u64 = runners.iter().map(ArenaRunner::decision_steps).sum();
+            bail!(
+                "every agent has been gone for {} ms: the run stops unfinished after {steps} \
+                 decision steps ([run] agentless_timeout_ms)",
+                experiment.run.agentless_timeout_ms
+            );
+        }
+        // With nobody left to decide, lockstep holds rather than fly the rest of the run.
+        if !realtime && agentless.is_none() {
             advance_lockstep(
                 &mut runners,
                 allowance,
@@ -171,11 +197,10 @@ pub async fn run(
             if result.is_some() {
                 finished.extend_from_slice(&reports);
             }
-            bus.put(
-                &keys.report(),
-                &Report::Episodes(std::mem::take(&mut reports)),
-            )
-            .await?;
+            for message in Report::episodes(&reports) {
+                bus.put(&keys.report(), &message).await?;
+            }
+            reports.clear();
         }
         if runners.iter().all(ArenaRunner::finished) {
             break;
@@ -205,14 +230,13 @@ pub async fn run(
         } else {
             held_since = None;
         }
-        // In real time nothing waits for replies, so nothing times out.
-        let wait_until = if realtime {
-            None
-        } else {
-            liveness
-                .next_deadline()
-                .map(|us| started + Duration::from_micros(us))
-        };
+        // In real time nothing waits for replies, so no reply times out.
+        let wait_until = match agentless {
+            Some(since) => Some(since.saturating_add(agentless_timeout_us)),
+            None if realtime => None,
+            None => liveness.next_deadline(),
+        }
+        .map(|us| started + Duration::from_micros(us));
         tokio::select! {
             _ = ticker.tick(), if realtime => {
                 for r in &mut runners {
@@ -242,7 +266,7 @@ pub async fn run(
                 {
                     if !up {
                         tracing::warn!(agent = i, "agent lost (liveliness); releasing it");
-                        liveness.lost(i);
+                        liveness.lost(i, now_us());
                         release(&mut runners, i);
                     } else if liveness.back(i) {
                         // Back after a partition: its next events are the next decision step's.

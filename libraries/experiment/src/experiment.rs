@@ -11,6 +11,7 @@
 //! seed = 0            # episode seeds derive from it (see `Experiment::episode_seed`)
 //! clock = "lockstep"  # "lockstep" (as fast as possible) | "realtime" (wall-clock pacing)
 //! reply_timeout_ms = 2000
+//! agentless_timeout_ms = 60000
 //! realtime_speed = 1.0  # real time only: simulated seconds per wall-clock second
 //!
 //! [lock]
@@ -75,6 +76,10 @@ pub struct RunConfig {
     /// How long the world waits for an agent's reply before treating it as silent (it keeps its
     /// setpoint; its UAV keeps flying to it), ms.
     pub reply_timeout_ms: u64,
+    /// How long the world goes on with every agent released (gone or silent) before it stops the
+    /// run unfinished, ms: a run nobody decides in is not a run of the experiment. Lockstep
+    /// holds the arenas meanwhile, so an agent that comes back finds them where it left them.
+    pub agentless_timeout_ms: u64,
     /// Real time only: simulated seconds per wall-clock second (1 = real time).
     pub realtime_speed: f64,
     /// Where each arena's episodes start in its stream of episode seeds: a resumed training's
@@ -90,6 +95,7 @@ impl Default for RunConfig {
             seed: 0,
             clock: Clock::Lockstep,
             reply_timeout_ms: 2000,
+            agentless_timeout_ms: 60_000,
             realtime_speed: 1.0,
             first_episode: 0,
         }
