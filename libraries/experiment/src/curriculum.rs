@@ -255,8 +255,13 @@ mod tests {
         for _ in 0..3 {
             assert!(!uninterrupted.record(0.6, 90.0));
         }
-        let text = toml::to_string(uninterrupted.state()).unwrap();
-        let saved: CurriculumState = toml::from_str(&text).unwrap();
+        // Through the file a stopped training leaves behind, as a resume reads it.
+        let dir = std::env::temp_dir().join(format!("curriculum-window-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("curriculum.toml");
+        uninterrupted.state().save(&path).unwrap();
+        let saved = CurriculumState::load(&path).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
         assert_eq!(saved.window.len(), 3);
         let mut resumed = Curriculum::new(config(), 1.0, saved.clone());
         assert!(uninterrupted.record(0.6, 90.0));
