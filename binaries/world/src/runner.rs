@@ -13,11 +13,15 @@
 //! Each agent gets at most one `Track` per integration step, so an agent that was denied a lock
 //! retries at the next step rather than spinning at a frozen time.
 //!
-//! In lockstep the arenas of a world also keep step with each other at decision steps
-//! ([`advance_lockstep`]): an arena that has ended its decision step waits until every arena has,
-//! and then all of them ask for decisions together. Each agent then chooses the actions of all its
-//! arenas in one forward pass of its network and their lock rounds travel in the same messages;
-//! arenas left to drift apart would arrive a few at a time, each costing a forward pass. Agents
+//! When the agents choose with a network, the arenas of a lockstep world also keep step with
+//! each other at decision steps ([`advance_lockstep`]): an arena that has ended its decision step
+//! waits until every arena has, and then all of them ask for decisions together. Each agent then
+//! chooses the actions of all its arenas in one forward pass; arenas left to drift apart would
+//! arrive a few at a time, each costing a forward pass. The price is that every decision step
+//! takes as many world–agent exchanges as its busiest arena's tracking steps. The slot heuristic
+//! and the random policy decide per arena at no batch cost, so there each arena begins its next
+//! decision step as soon as it has ended one, and a run takes about the average arena's
+//! exchanges rather than the busiest one's at every step. Agents
 //! the world has stopped hearing from (crashed, frozen) are *released*: they are no longer waited
 //! for and their UAVs keep flying to their last setpoints.
 
@@ -477,9 +481,10 @@ impl ArenaRunner {
 }
 
 /// Runs every arena of a lockstep world until each waits for replies, sits at the end of a decision
-/// step or has finished; when none waits, the arenas at the end of a decision step all begin the
-/// next one (and run on if nobody is left to answer them) — unless the decision steps simulated
-/// so far, summed over the arenas, have reached `allowance` (a learner's pace).
+/// step or has finished. The arenas at the end of a decision step then begin the next one (and run
+/// on if nobody is left to answer them): at once, or, when the experiment's policy decides in
+/// batches, once none is still flying — unless the decision steps simulated so far, summed over
+/// the arenas, have reached `allowance` (a learner's pace).
 pub fn advance_lockstep(
     runners: &mut [ArenaRunner],
     allowance: Option<u64>,
@@ -491,10 +496,11 @@ pub fn advance_lockstep(
         for r in runners.iter_mut() {
             r.advance(experiment, out, reports);
         }
-        let aligned = runners.iter().all(|r| r.finished() || r.at_boundary());
         let simulated: u64 = runners.iter().map(ArenaRunner::decision_steps).sum();
         let held = allowance.is_some_and(|a| simulated >= a);
-        if !aligned || held || runners.iter().all(ArenaRunner::finished) {
+        let aligned = runners.iter().all(|r| r.finished() || r.at_boundary());
+        let at_boundary = runners.iter().any(ArenaRunner::at_boundary);
+        if held || !at_boundary || (experiment.policy.decides_in_batches() && !aligned) {
             return;
         }
         for r in runners.iter_mut().filter(|r| r.at_boundary()) {
@@ -506,7 +512,7 @@ pub fn advance_lockstep(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use swarmbridge_experiment::Experiment;
+    use swarmbridge_experiment::{Experiment, PolicyKind};
 
     fn runner(episodes: usize, steps: usize) -> (ArenaRunner, Experiment) {
         let mut e = Experiment::default();
@@ -730,7 +736,10 @@ mod tests {
     /// the next decisions in the same round.
     #[test]
     fn arenas_begin_their_decision_steps_together() {
-        let mut e = Experiment::default();
+        let mut e = Experiment {
+            policy: PolicyKind::Learned,
+            ..Experiment::default()
+        };
         e.run.arenas = 2;
         e.run.episodes = 4;
         e.task.episode_steps = 3;
@@ -766,6 +775,42 @@ mod tests {
             advance_lockstep(&mut runners, None, &e, &mut out, &mut reports);
         }
         assert_eq!(reports.len(), 2, "each arena ended its first episode");
+    }
+
+    /// Without a network to batch for, an arena that has ended its decision step begins the next
+    /// at once, whatever the others do.
+    #[test]
+    fn arenas_of_a_policy_without_a_network_run_free() {
+        let mut e = Experiment::default();
+        assert!(!e.policy.decides_in_batches());
+        e.run.arenas = 2;
+        e.run.episodes = 4;
+        e.task.episode_steps = 3;
+        let design = e.design().unwrap();
+        let mut runners: Vec<ArenaRunner> = (0..2)
+            .map(|a| ArenaRunner::new(a, Arena::new(e.task.clone(), design.clone()).unwrap(), &e))
+            .collect();
+        let (mut out, mut reports) = (Vec::new(), Vec::new());
+        for r in &mut runners {
+            r.start(&e, &mut out);
+        }
+        let (mut first, _second): (Vec<_>, Vec<_>) = std::mem::take(&mut out)
+            .into_iter()
+            .partition(|(_, ev)| ev.arena == 0);
+        // Arena 0 flies its whole first episode while arena 1 never answers.
+        for step in 0..3 {
+            assert_eq!(first.len(), 3, "arena 0's decision step {step}");
+            for (agent, event) in first {
+                assert_eq!((event.arena, event.kind), (0, EventKind::Decide));
+                let still = reply(&event, event.setpoint, event.setpoint, Wake::NextDecision);
+                assert!(runners[0].apply(usize::from(agent), &still));
+            }
+            advance_lockstep(&mut runners, None, &e, &mut out, &mut reports);
+            first = std::mem::take(&mut out);
+        }
+        assert!(runners[1].waiting() && runners[1].decision_steps() == 0);
+        assert_eq!(reports.len(), 1, "arena 0 ended its first episode alone");
+        assert_eq!(reports[0].arena, 0);
     }
 
     /// A learner's pace holds the next decision step until it allows more.

@@ -50,6 +50,15 @@ pub enum PolicyKind {
     Learned,
 }
 
+impl PolicyKind {
+    /// Whether the agents choose with a network, whose forward pass costs about the same for
+    /// one arena's graphs as for a batch of them: a lockstep world then has its arenas begin
+    /// their decision steps together, so that each agent decides all of them in one pass.
+    pub fn decides_in_batches(self) -> bool {
+        self == PolicyKind::Learned
+    }
+}
+
 /// How simulated time relates to wall-clock time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
