@@ -274,18 +274,31 @@ fn a_curriculum_widens_the_arena_as_the_own_episodes_fill_its_windows() {
 /// environment steps after the first 2,000 twice over (a gradient step every half environment
 /// step: 20,000 of them). The untrained network is the same experiment stopped at `learning_starts`,
 /// before its first gradient step: its checkpoint holds the initial weights of the same seed.
-/// The same training at a learning rate of 1e-12 (every gradient step taken, each too small to
-/// change a float32 weight) bridged 0.12 %, as the untrained network, and the assertion fails:
-/// that is the gradient step disabled (checked at 8,000 steps, docs/RESULTS.md).
+///
+/// A seed fixes where a training starts, not where it ends: through the processes the lock's
+/// contention and the weights' arrival depend on scheduling. Of ten trainings of this seed, nine
+/// ended 16 points or more above the untrained network and one 3.8 points above
+/// (docs/RESULTS.md, Tests of the learning), so a second training is made when the first falls
+/// short, and the test fails only if both do. The same training at a learning rate of 1e-12
+/// (every gradient step taken, each too small to change a float32 weight) bridged 0.12 %, as the
+/// untrained network: that is the gradient step disabled, and then both trainings fail.
 #[test]
-#[ignore = "too few runs to gate on: at 8,000 steps 6 of 7 held (0.34 % against 0.12 % once), at 12,000 6 of 6 (16.2-55.1 %) (docs/RESULTS.md, Tests of the learning)"]
 fn a_short_training_makes_the_greedy_policy_bridge() {
     let untrained = greedy_coverage_after("learns-untrained", LEARNS_STARTS);
-    let trained = greedy_coverage_after("learns", 12_000);
-    eprintln!("greedy coverage: trained {trained:.2} %, untrained {untrained:.2} %");
-    assert!(
-        trained > untrained + 5.0,
-        "the trained policy bridges {trained:.2} % of the steps, the untrained network {untrained:.2} %"
+    let mut trained = Vec::new();
+    for attempt in 1..=2 {
+        let coverage = greedy_coverage_after(&format!("learns-{attempt}"), 12_000);
+        eprintln!(
+            "greedy coverage: training {attempt} {coverage:.2} %, untrained {untrained:.2} %"
+        );
+        if coverage > untrained + 5.0 {
+            return;
+        }
+        trained.push(coverage);
+    }
+    panic!(
+        "neither training's policy bridges 5 points more than the untrained network's \
+         {untrained:.2} %: {trained:.2?} %"
     );
 }
 
