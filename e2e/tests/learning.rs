@@ -277,8 +277,8 @@ fn a_curriculum_widens_the_arena_as_the_own_episodes_fill_its_windows() {
 ///
 /// A seed fixes where a training starts, not where it ends: through the processes the lock's
 /// contention and the weights' arrival depend on scheduling. Of ten trainings of this seed, nine
-/// ended 16 points or more above the untrained network and one 3.8 points above
-/// (docs/RESULTS.md, Tests of the learning), so a second training is made when the first falls
+/// ended 16 points or more above the untrained network and one 3.8 points above, under
+/// [`LEARNS_MARGIN`] (docs/RESULTS.md, Tests of the learning), so a second training is made when the first falls
 /// short, and the test fails only if both do. The same training at a learning rate of 1e-12
 /// (every gradient step taken, each too small to change a float32 weight) bridged 0.12 %, as the
 /// untrained network (at 8,000 and at 12,000 steps): that is the gradient step disabled, and
@@ -292,16 +292,19 @@ fn a_short_training_makes_the_greedy_policy_bridge() {
         eprintln!(
             "greedy coverage: training {attempt} {coverage:.2} %, untrained {untrained:.2} %"
         );
-        if coverage > untrained + 5.0 {
+        if coverage > untrained + LEARNS_MARGIN {
             return;
         }
         trained.push(coverage);
     }
     panic!(
-        "neither training's policy bridges 5 points more than the untrained network's \
-         {untrained:.2} %: {trained:.2?} %"
+        "neither training's policy bridges {LEARNS_MARGIN} points more than the untrained \
+         network's {untrained:.2} %: {trained:.2?} %"
     );
 }
+
+/// Coverage points a training must add to the untrained network's to have learned.
+const LEARNS_MARGIN: f64 = 5.0;
 
 /// Environment steps before the first gradient step of [`greedy_coverage_after`]'s trainings.
 const LEARNS_STARTS: u64 = 2_000;
