@@ -278,11 +278,11 @@ fn a_curriculum_widens_the_arena_as_the_own_episodes_fill_its_windows() {
 /// A seed fixes where a training starts, not where it ends: through the processes the lock's
 /// contention and the weights' arrival depend on scheduling. Of ten trainings of this seed, nine
 /// ended 16 points or more above the untrained network and one 3.8 points above, under
-/// [`LEARNS_MARGIN`] (docs/RESULTS.md, Tests of the learning), so a second training is made when the first falls
-/// short, and the test fails only if both do. The same training at a learning rate of 1e-12
-/// (every gradient step taken, each too small to change a float32 weight) bridged 0.12 %, as the
-/// untrained network (at 8,000 and at 12,000 steps): that is the gradient step disabled, and
-/// then both trainings fail.
+/// [`LEARNS_MARGIN`] (docs/RESULTS.md, Tests of the learning), so a second training is made when
+/// the first falls short, and the test fails only if both do. The same training at a learning
+/// rate of 1e-12 (every gradient step taken, each too small to change a float32 weight) bridged
+/// 0.12 %, as the untrained network (at 8,000 and at 12,000 steps): that is the gradient step
+/// disabled, and then both trainings fail.
 #[test]
 fn a_short_training_makes_the_greedy_policy_bridge() {
     let untrained = greedy_coverage_after("learns-untrained", LEARNS_STARTS);
