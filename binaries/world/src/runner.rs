@@ -732,12 +732,13 @@ mod tests {
         );
     }
 
-    /// An arena that has ended its decision step waits for the others; then all of them ask for
-    /// the next decisions in the same round.
-    #[test]
-    fn arenas_begin_their_decision_steps_together() {
+    /// Two arenas of 3-step episodes acting with `policy`, started: their runners, the
+    /// experiment and their first Decide events.
+    fn two_arenas(
+        policy: PolicyKind,
+    ) -> (Vec<ArenaRunner>, Experiment, Vec<(AgentId, ArenaEvent)>) {
         let mut e = Experiment {
-            policy: PolicyKind::Learned,
+            policy,
             ..Experiment::default()
         };
         e.run.arenas = 2;
@@ -747,10 +748,19 @@ mod tests {
         let mut runners: Vec<ArenaRunner> = (0..2)
             .map(|a| ArenaRunner::new(a, Arena::new(e.task.clone(), design.clone()).unwrap(), &e))
             .collect();
-        let (mut out, mut reports) = (Vec::new(), Vec::new());
+        let mut out = Vec::new();
         for r in &mut runners {
             r.start(&e, &mut out);
         }
+        (runners, e, out)
+    }
+
+    /// An arena that has ended its decision step waits for the others; then all of them ask for
+    /// the next decisions in the same round.
+    #[test]
+    fn arenas_begin_their_decision_steps_together() {
+        let (mut runners, e, mut out) = two_arenas(PolicyKind::Learned);
+        let mut reports = Vec::new();
         let answer = |runners: &mut [ArenaRunner], events: Vec<(AgentId, ArenaEvent)>| {
             for (agent, event) in events {
                 let still = reply(&event, event.setpoint, event.setpoint, Wake::NextDecision);
@@ -781,19 +791,9 @@ mod tests {
     /// at once, whatever the others do.
     #[test]
     fn arenas_of_a_policy_without_a_network_run_free() {
-        let mut e = Experiment::default();
+        let (mut runners, e, mut out) = two_arenas(PolicyKind::Random);
         assert!(!e.policy.decides_in_batches());
-        e.run.arenas = 2;
-        e.run.episodes = 4;
-        e.task.episode_steps = 3;
-        let design = e.design().unwrap();
-        let mut runners: Vec<ArenaRunner> = (0..2)
-            .map(|a| ArenaRunner::new(a, Arena::new(e.task.clone(), design.clone()).unwrap(), &e))
-            .collect();
-        let (mut out, mut reports) = (Vec::new(), Vec::new());
-        for r in &mut runners {
-            r.start(&e, &mut out);
-        }
+        let mut reports = Vec::new();
         let (mut first, _second): (Vec<_>, Vec<_>) = std::mem::take(&mut out)
             .into_iter()
             .partition(|(_, ev)| ev.arena == 0);
