@@ -8,8 +8,11 @@
 //!   `first_grant_us` and `grants_latency_us` are the parts of it until the first and the last
 //!   grant are in;
 //! - `raw_query_rtt_us`: a Zenoh `get` from the requester's session answered by a queryable in
-//!   neighbour 1's process, on loopback over plain TCP: the same processes and the same run as
-//!   the update it is the reference for;
+//!   neighbour 1's process, on loopback over plain TCP, timed until the reply is in: the same
+//!   processes and the same run as the update it is the reference for;
+//! - `raw_fanout_rtt_us`: one `get` that every neighbour's queryable answers, timed until the
+//!   fourth reply is in: the exchange an update makes (one request to each neighbour, an answer
+//!   from each), without the lock, so that the update's cost over it is the protocol's;
 //! - `decision_steps_per_s`: lockstep decision steps per second through the processes (world and
 //!   N agents spawned as for `swarmbridge run`), N = 3 and N = 10, random policy, filter on;
 //! - `sim_only_steps_per_s`: the same arenas simulated in this process without messaging
@@ -104,6 +107,10 @@ pub struct Insecure {
 pub struct BenchReport {
     /// Raw Zenoh query round trip, plain TCP, between the update's requester and neighbour 1.
     pub raw_query_rtt_us: Percentiles,
+    /// One raw Zenoh query fanned out to the 4 neighbours' processes, plain TCP, until every
+    /// reply is in: what the transport and the machine charge for the exchange an update makes,
+    /// without the lock.
+    pub raw_fanout_rtt_us: Percentiles,
     /// Setpoint update through the lock protocol, 4 neighbours, mutual TLS and access control.
     #[serde(flatten)]
     pub update: Update,
@@ -133,36 +140,49 @@ fn rtt_key(run: &str, id: AgentId) -> String {
     format!("bench/rtt/{run}/{id}")
 }
 
-/// Raw Zenoh: `get` from `client` to the queryable of neighbour 1's process.
-async fn raw_query_rtt(client: &Bus, run: &str, samples: usize) -> Result<Percentiles> {
-    let key = rtt_key(run, 1);
+/// Every neighbour's raw round-trip queryable in the bench run `run`.
+fn rtt_every(run: &str) -> String {
+    format!("bench/rtt/{run}/*")
+}
+
+/// Raw Zenoh: one `get` from `client` on `key`, timed until the `replies`-th answer is in (the
+/// queryables of that many neighbour processes match it).
+async fn raw_query_rtt(
+    client: &Bus,
+    key: &str,
+    replies: usize,
+    samples: usize,
+) -> Result<Percentiles> {
     let mut times = Vec::with_capacity(samples);
     let mut warm = 0;
     let mut unanswered = 0;
     while times.len() < samples {
         let t0 = Instant::now();
-        let replies = client
+        let answers = client
             .session()
-            .get(&key)
+            .get(key)
             .consolidation(ConsolidationMode::None)
             .timeout(Duration::from_secs(1))
             .await
             .map_err(|e| anyhow::anyhow!("get: {e}"))?;
-        let mut got = false;
-        while let Ok(reply) = replies.recv_async().await {
-            got |= reply.result().is_ok();
-        }
-        // The first queries race the queryable's declaration; only answered ones count.
-        if got {
-            if warm < 200 {
-                warm += 1;
-            } else {
-                times.push(t0.elapsed().as_secs_f64() * 1e6);
+        let (mut got, mut all_in) = (0, None);
+        while let Ok(reply) = answers.recv_async().await {
+            if reply.result().is_ok() {
+                got += 1;
+                if got == replies {
+                    all_in = Some(t0.elapsed());
+                }
             }
-        } else {
-            unanswered += 1;
-            if unanswered > 50 {
-                bail!("neighbour 1 does not answer the raw round trip on {key}");
+        }
+        // The first queries race the queryables' declarations; only fully answered ones count.
+        match all_in {
+            Some(elapsed) if warm >= 200 => times.push(elapsed.as_secs_f64() * 1e6),
+            Some(_) => warm += 1,
+            None => {
+                unanswered += 1;
+                if unanswered > 50 {
+                    bail!("{got} of {replies} neighbours answer the raw round trip on {key}");
+                }
             }
         }
     }
@@ -193,16 +213,17 @@ pub async fn neighbour(args: &NeighbourArgs) -> Result<()> {
     let run = args.process.run.clone();
     swarmbridge_bus::serve(&args.process, |bus, keys| async move {
         let mut lock = LockAgent::new(id, BENCH_LOCK, [f64::from(id) * 10.0, 0.0])?;
+        let own_key = rtt_key(&run, id);
         let mut inbox = bus
             .subscribe::<PeerBatch>(&keys.agent_peer_inbox(id))
             .await?;
         // Answered from Zenoh's callback thread: no task hop, as a tight server would.
         let _queryable = bus
             .session()
-            .declare_queryable(rtt_key(&run, id))
-            .callback(|query| {
-                let key = query.key_expr().clone();
-                let _ = zenoh::Wait::wait(query.reply(key, vec![0u8; 16]));
+            .declare_queryable(own_key.clone())
+            // On its own key: a query fanned out to every neighbour gets one reply from each.
+            .callback(move |query| {
+                let _ = zenoh::Wait::wait(query.reply(&own_key, vec![0u8; 16]));
             })
             .await
             .map_err(|e| anyhow::anyhow!("declaring the queryable: {e}"))?;
@@ -529,6 +550,7 @@ pub async fn run(args: &Args) -> Result<()> {
     let securities = [Security::Fresh, Security::Insecure];
     let mut update = Vec::new();
     let mut raw = None;
+    let mut fanout = None;
     for security in &securities {
         let swarm = LockSwarm::spawn(security, &dir).await?;
         if *security == Security::Insecure {
@@ -536,7 +558,14 @@ pub async fn run(args: &Args) -> Result<()> {
                 "raw Zenoh query round trip to neighbour 1, plain TCP ({} samples)…",
                 args.samples
             );
-            raw = Some(raw_query_rtt(&swarm.requester, &swarm.run, args.samples).await?);
+            let one = rtt_key(&swarm.run, 1);
+            raw = Some(raw_query_rtt(&swarm.requester, &one, 1, args.samples).await?);
+            eprintln!(
+                "raw Zenoh query fanned out to the 4 neighbours, plain TCP ({} samples)…",
+                args.samples
+            );
+            let (every, neighbours) = (rtt_every(&swarm.run), usize::from(LOCK_AGENTS - 1));
+            fanout = Some(raw_query_rtt(&swarm.requester, &every, neighbours, args.samples).await?);
         }
         eprintln!(
             "setpoint update through the lock, 4 neighbour processes, {} ({} samples)…",
@@ -547,6 +576,7 @@ pub async fn run(args: &Args) -> Result<()> {
         swarm.close().await;
     }
     let raw_query_rtt_us = raw.context("no plain-TCP pass measured the raw round trip")?;
+    let raw_fanout_rtt_us = fanout.context("no plain-TCP pass measured the raw fan-out")?;
     let mut through = [[0.0; 2]; 2];
     let mut local = [0.0; 2];
     for (k, n) in [3usize, 10].into_iter().enumerate() {
@@ -569,6 +599,7 @@ pub async fn run(args: &Args) -> Result<()> {
     };
     let report = BenchReport {
         raw_query_rtt_us,
+        raw_fanout_rtt_us,
         update: update[0],
         decision_steps_per_s: by_size(through[0]),
         insecure: Insecure {
@@ -582,10 +613,15 @@ pub async fn run(args: &Args) -> Result<()> {
         arenas: args.arenas,
         episodes: args.episodes,
     };
-    let raw = report.raw_query_rtt_us;
+    let (raw, fan) = (report.raw_query_rtt_us, report.raw_fanout_rtt_us);
     println!(
-        "raw query RTT (TCP) p50 {:.1} µs p99 {:.1} µs",
-        raw.p50, raw.p99
+        "raw query RTT (TCP) p50 {:.1} µs p99 {:.1} µs; fanned out to 4 neighbours p50 {:.1} µs \
+         p99 {:.1} µs (update over TCP {:.2}× the fan-out)",
+        raw.p50,
+        raw.p99,
+        fan.p50,
+        fan.p99,
+        report.insecure.update.update_latency_us.p50 / fan.p50
     );
     for (name, update, through) in [
         ("mTLS", report.update, report.decision_steps_per_s),
