@@ -497,6 +497,7 @@ mod shipped {
             [
                 "approach-a",
                 "approach-a-curriculum",
+                "approach-a-curriculum-25",
                 "approach-a-demo",
                 "approach-a-node",
                 "approach-a-node-demo",
