@@ -135,14 +135,10 @@ fn percentiles(mut samples: Vec<f64>) -> Percentiles {
     }
 }
 
-/// The key of neighbour `id`'s raw round-trip queryable in the bench run `run`.
-fn rtt_key(run: &str, id: AgentId) -> String {
+/// The key of neighbour `id`'s raw round-trip queryable in the bench run `run` (`*`: every
+/// neighbour's).
+fn rtt_key(run: &str, id: impl std::fmt::Display) -> String {
     format!("bench/rtt/{run}/{id}")
-}
-
-/// Every neighbour's raw round-trip queryable in the bench run `run`.
-fn rtt_every(run: &str) -> String {
-    format!("bench/rtt/{run}/*")
 }
 
 /// Raw Zenoh: one `get` from `client` on `key`, timed until the `replies`-th answer is in (the
@@ -564,7 +560,7 @@ pub async fn run(args: &Args) -> Result<()> {
                 "raw Zenoh query fanned out to the 4 neighbours, plain TCP ({} samples)…",
                 args.samples
             );
-            let (every, neighbours) = (rtt_every(&swarm.run), usize::from(LOCK_AGENTS - 1));
+            let (every, neighbours) = (rtt_key(&swarm.run, "*"), usize::from(LOCK_AGENTS - 1));
             fanout = Some(raw_query_rtt(&swarm.requester, &every, neighbours, args.samples).await?);
         }
         eprintln!(
