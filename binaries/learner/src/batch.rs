@@ -21,5 +21,6 @@ pub fn to_sequence_batch(
         burn_in,
         train_steps,
     )?
-    .with_demonstrated(&w.demonstrated)
+    .with_demonstrated(&w.demonstrated)?
+    .with_returns(&w.returns)
 }

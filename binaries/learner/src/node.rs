@@ -184,6 +184,7 @@ pub async fn run(
         agents_per_sample = session.params.group,
         negative_td_weight = l.negative_td_weight,
         large_margin_weight = l.large_margin_weight,
+        self_imitation_weight = l.self_imitation_weight,
         demonstration_episodes = l.demonstration_episodes,
         "learner ready"
     );

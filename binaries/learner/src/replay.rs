@@ -86,11 +86,23 @@ struct Episode {
     actions: Vec<i64>,
     rewards: Vec<f32>,
     demonstrated: Vec<bool>,
+    /// Discounted return from each step to the episode's end, filled when it completes.
+    returns: Vec<f32>,
 }
 
 impl Episode {
     fn len(&self) -> usize {
         self.actions.len()
+    }
+
+    /// Fills `returns` from the rewards, last step first.
+    fn discount(&mut self, gamma: f32) {
+        let mut ret = 0.0;
+        self.returns = vec![0.0; self.rewards.len()];
+        for (r, reward) in self.returns.iter_mut().zip(&self.rewards).rev() {
+            ret = reward + gamma * ret;
+            *r = ret;
+        }
     }
 }
 
@@ -113,6 +125,8 @@ pub struct Replay {
     shape: Shape,
     capacity: usize,
     reward_scale: f32,
+    /// Discount of the returns kept for each step.
+    gamma: f32,
     /// Episodes of this length were cut by their time limit, not ended (`None`: every end is
     /// terminal).
     cut_at: Option<usize>,
@@ -149,11 +163,14 @@ pub struct Window {
     pub valid: Vec<bool>,
     /// The step's action was a demonstrator's (false on padding).
     pub demonstrated: Vec<bool>,
+    /// Scaled discounted return from the step to its episode's end, `[batch][time]` (0 on
+    /// padding). An episode cut by its time limit has its return up to the cut.
+    pub returns: Vec<f32>,
 }
 
 impl Replay {
-    /// An empty replay of at most `capacity` transitions; rewards are stored times `reward_scale`.
-    /// An episode of `cut_at` steps was cut by its time limit: its last step is not `done`, so the
+    /// An empty replay of at most `capacity` transitions; rewards are stored times `reward_scale`,
+    /// and with each step its return to the episode's end discounted by `gamma`. An episode of `cut_at` steps was cut by its time limit: its last step is not `done`, so the
     /// loss gives no target to the steps whose return crosses it; any shorter episode ended, and
     /// its last step is `done` (`cut_at` `None`: every last step is). `group` agents' episodes of
     /// an arena's episode are stored and sampled together (1: each agent's alone).
@@ -161,6 +178,7 @@ impl Replay {
         shape: Shape,
         capacity: usize,
         reward_scale: f64,
+        gamma: f64,
         cut_at: Option<usize>,
         group: usize,
     ) -> Self {
@@ -168,6 +186,7 @@ impl Replay {
             shape,
             capacity,
             reward_scale: reward_scale as f32,
+            gamma: gamma as f32,
             cut_at,
             group: group.max(1),
             open: HashMap::new(),
@@ -240,7 +259,8 @@ impl Replay {
     }
 
     /// Stores a complete episode, or keeps it until the rest of its group is complete.
-    fn complete(&mut self, agent: AgentId, arena: ArenaId, episode: Episode) {
+    fn complete(&mut self, agent: AgentId, arena: ArenaId, mut episode: Episode) {
+        episode.discount(self.gamma);
         let number = episode.number;
         let joint = if self.group == 1 {
             Joint {
@@ -347,6 +367,7 @@ impl Replay {
                     w.done.push(terminal && step + 1 == episode.len());
                     w.valid.push(true);
                     w.demonstrated.push(episode.demonstrated[step]);
+                    w.returns.push(episode.returns[step]);
                 }
                 _ => {
                     w.nodes.extend(std::iter::repeat_n(0.0, shape.nodes()));
@@ -357,6 +378,7 @@ impl Replay {
                     w.done.push(false);
                     w.valid.push(false);
                     w.demonstrated.push(false);
+                    w.returns.push(0.0);
                 }
             }
         }
@@ -403,7 +425,7 @@ mod tests {
 
     #[test]
     fn only_complete_episodes_are_sampled_and_the_oldest_go_first() {
-        let mut r = Replay::new(SHAPE, 25, 1.0, None, 1);
+        let mut r = Replay::new(SHAPE, 25, 1.0, 0.5, None, 1);
         r.push(0, &t(0, 0, 0, false)).unwrap();
         assert!(r.is_empty(), "an open episode is not sampled");
         episode(&mut r, 1, 0, 0, 10);
@@ -415,7 +437,7 @@ mod tests {
 
     #[test]
     fn a_gap_discards_the_partial_episode() {
-        let mut r = Replay::new(SHAPE, 100, 1.0, None, 1);
+        let mut r = Replay::new(SHAPE, 100, 1.0, 0.5, None, 1);
         r.push(0, &t(0, 0, 0, false)).unwrap();
         assert!(matches!(
             r.push(0, &t(0, 0, 2, false)),
@@ -433,7 +455,7 @@ mod tests {
 
     #[test]
     fn an_episode_cut_by_its_time_limit_has_no_done() {
-        let mut r = Replay::new(SHAPE, 1000, 1.0, Some(12), 1);
+        let mut r = Replay::new(SHAPE, 1000, 1.0, 0.5, Some(12), 1);
         episode(&mut r, 0, 0, 0, 12);
         episode(&mut r, 1, 0, 1, 5);
         let mut rng = ChaCha8Rng::seed_from_u64(2);
@@ -459,7 +481,7 @@ mod tests {
 
     #[test]
     fn a_group_is_stored_when_all_its_agents_are_done_and_sampled_together() {
-        let mut r = Replay::new(SHAPE, 1000, 1.0, None, 3);
+        let mut r = Replay::new(SHAPE, 1000, 1.0, 0.5, None, 3);
         // Arena 1, episode 4: agents finish in any order; an arena's other episode waits apart.
         episode(&mut r, 2, 1, 4, 6);
         episode(&mut r, 0, 1, 4, 6);
@@ -503,7 +525,7 @@ mod tests {
 
     #[test]
     fn windows_burn_in_train_and_pad() {
-        let mut r = Replay::new(SHAPE, 1000, 0.5, None, 1);
+        let mut r = Replay::new(SHAPE, 1000, 0.5, 0.5, None, 1);
         episode(&mut r, 0, 3, 7, 12);
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let (burn_in, train, n) = (3, 4, 2);
@@ -528,10 +550,20 @@ mod tests {
                             s.is_multiple_of(3),
                             "the step's own mark"
                         );
+                        // Σ_{k ≥ s} γ^(k − s) r_k to the episode's end, γ 0.5.
+                        let ret: f64 = (*s..12)
+                            .map(|k| 0.5f64.powi((k - s) as i32) * f64::from(k) * 0.5)
+                            .sum();
+                        assert!(
+                            (f64::from(w.returns[p]) - ret).abs() < 1e-5,
+                            "step {s}: return {} against {ret}",
+                            w.returns[p]
+                        );
                     }
                     None => {
                         assert!(!(0..12).contains(&step), "padding only outside: {step}");
                         assert!(!w.demonstrated[p], "padding is no demonstration");
+                        assert_eq!(w.returns[p], 0.0, "padding has no return");
                     }
                 }
             }

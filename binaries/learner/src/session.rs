@@ -57,7 +57,14 @@ pub fn open(
         TimeLimit::Cut => Some(experiment.task.episode_steps),
         TimeLimit::Terminal => None,
     };
-    let replay = Replay::new(shape, l.replay_capacity, l.reward_scale, cut_at, group);
+    let replay = Replay::new(
+        shape,
+        l.replay_capacity,
+        l.reward_scale,
+        l.gamma,
+        cut_at,
+        group,
+    );
     let rng = ChaCha8Rng::seed_from_u64(l.seed ^ state.gradient_steps);
     let params = DqnParams {
         gamma: l.gamma,
@@ -67,6 +74,7 @@ pub fn open(
         negative_td_weight: l.negative_td_weight,
         large_margin_weight: l.large_margin_weight,
         large_margin: l.large_margin,
+        self_imitation_weight: l.self_imitation_weight,
     };
     Ok(Session {
         config,

@@ -498,6 +498,7 @@ mod shipped {
                 "approach-a",
                 "approach-a-curriculum",
                 "approach-a-curriculum-25",
+                "approach-a-curriculum-25-sil",
                 "approach-a-demo",
                 "approach-a-node",
                 "approach-a-node-demo",

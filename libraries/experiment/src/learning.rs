@@ -74,6 +74,13 @@ pub struct LearningConfig {
     /// The margin of that loss, in the units of the scaled Q-values (DQfD: 0.8 with rewards
     /// clipped to ±1, about the scale of a bridged step after `reward_scale`).
     pub large_margin: f64,
+    /// Weight of the self-imitation loss (lower-bound Q-learning): each trained step's value is
+    /// raised toward the discounted return its episode actually got, where that is higher. A
+    /// return the agents once reached bounds the best value from below, so a rare bridge found
+    /// by exploration lifts the values along its whole episode at once rather than `n_step`
+    /// steps per target update. It learns from the policy's own episodes only, no prior
+    /// knowledge. 0 (the default): no such loss.
+    pub self_imitation_weight: f64,
     /// What the learner makes of an episode that reaches `task.episode_steps` (see
     /// [`TimeLimit`]).
     pub time_limit: TimeLimit,
@@ -130,6 +137,7 @@ impl Default for LearningConfig {
             demonstration_noise: 0.0,
             large_margin_weight: 0.0,
             large_margin: 0.8,
+            self_imitation_weight: 0.0,
             time_limit: TimeLimit::Terminal,
             mixing: Mixing::Independent,
             mixer_embed: 32,
@@ -230,9 +238,10 @@ impl LearningConfig {
             ),
             ("learning.demonstration_noise", self.demonstration_noise),
         ];
-        let margins = [
+        let non_negative = [
             ("learning.large_margin_weight", self.large_margin_weight),
             ("learning.large_margin", self.large_margin),
+            ("learning.self_imitation_weight", self.self_imitation_weight),
         ];
         let counts = [
             ("learning.env_steps", self.env_steps),
@@ -256,7 +265,7 @@ impl LearningConfig {
                 return failed(name, &v, "in [0, 1]");
             }
         }
-        for (name, v) in margins {
+        for (name, v) in non_negative {
             if !(v >= 0.0 && v.is_finite()) {
                 return failed(name, &v, "≥ 0");
             }

@@ -27,6 +27,9 @@ pub struct SequenceBatch {
     /// 1 where the action was a demonstrator's, `[B, T]` f32 (all 0 unless
     /// [`with_demonstrated`](Self::with_demonstrated) set it).
     pub demonstrated: Tensor,
+    /// The discounted return from each step to its episode's end under the policy that acted,
+    /// `[B, T]` f32 (all 0 unless [`with_returns`](Self::with_returns) set them).
+    pub returns: Tensor,
     /// Steps that only warm the LSTM.
     pub burn_in: usize,
     /// Steps that get a loss.
@@ -63,6 +66,7 @@ impl SequenceBatch {
             done: flags(done),
             valid: flags(valid),
             demonstrated: Tensor::zeros(shape, FLOAT_CPU),
+            returns: Tensor::zeros(shape, FLOAT_CPU),
             graphs,
             burn_in,
             train_steps,
@@ -79,6 +83,18 @@ impl SequenceBatch {
         self.demonstrated = Tensor::from_slice(demonstrated)
             .view([dim(self.graphs.batch), dim(self.graphs.time)])
             .to_kind(Kind::Float);
+        Ok(self)
+    }
+
+    /// Sets each step's discounted return to its episode's end (`[B × T]`, b-major), for the
+    /// self-imitation loss.
+    pub fn with_returns(mut self, returns: &[f32]) -> Result<Self, QNetError> {
+        let steps = self.graphs.batch * self.graphs.time;
+        if returns.len() != steps {
+            return Err(QNetError::shape("returns", steps, returns.len()));
+        }
+        self.returns =
+            Tensor::from_slice(returns).view([dim(self.graphs.batch), dim(self.graphs.time)]);
         Ok(self)
     }
 }
@@ -104,6 +120,9 @@ pub struct DqnParams {
     pub large_margin_weight: f64,
     /// The margin by which that loss ranks a demonstrated action above every other.
     pub large_margin: f64,
+    /// Weight of the self-imitation loss, which raises a step's value to the return its episode
+    /// actually got where that is higher (0: none).
+    pub self_imitation_weight: f64,
 }
 
 impl Default for DqnParams {
@@ -117,6 +136,7 @@ impl Default for DqnParams {
             negative_td_weight: 1.0,
             large_margin_weight: 0.0,
             large_margin: 0.8,
+            self_imitation_weight: 0.0,
         }
     }
 }
@@ -143,6 +163,16 @@ impl Default for DqnParams {
 /// `λ · mean(max_a [Q(s, a) + m · (a ≠ a_E)] − Q(s, a_E))` over those steps, `m` the
 /// `large_margin`: zero only once the demonstrated action leads every other by `m`. It is each
 /// agent's own (never mixed), since the demonstrator chose each agent's action.
+///
+/// With `self_imitation_weight` λ > 0, every valid trained step adds
+/// `λ · mean(huber(Q(s, a), max(R, Q(s, a))))`, `R` its discounted return to the episode's end
+/// (`returns`): self-imitation learning (Oh et al., "Self-Imitation Learning", ICML 2018) in
+/// the lower-bound form for Q-learning (Tang, "Self-Imitation Learning via Generalized Lower
+/// Bound Q-learning", NeurIPS 2020). A return the policy once got bounds the optimal value from
+/// below, so only values under it are raised, and a rare success is propagated back through
+/// its whole episode at once instead of `n_step` steps per target update. It is each agent's
+/// own, never mixed. It uses no knowledge of the task's solution: only the policy's own
+/// episodes.
 ///
 /// With `group` > 1 the `group` windows of a sample are the agents of one arena over the same
 /// steps (so they cover the same steps), and the loss is taken between the means over the group
@@ -292,6 +322,12 @@ fn loss(
         &(steps(&valid, 0) * steps(&window(&batch.demonstrated), 0)),
         params,
     );
+    let imitation = self_imitation(
+        &q_taken,
+        &steps(&window(&batch.returns), 0),
+        &steps(&valid, 0),
+        params,
+    );
 
     // The group's windows side by side: `[G, train, group]`, and what they share, `[G, train]`.
     let (samples, group) = (dim(graphs.batch / params.group), dim(params.group));
@@ -329,6 +365,9 @@ fn loss(
     if let Some(margin) = margin {
         loss += margin;
     }
+    if let Some(imitation) = imitation {
+        loss += imitation;
+    }
     let td_abs = ((q_taken.detach() - target_value).abs() * &covered).sum(Kind::Float) / count;
     Ok((loss, f64::try_from(td_abs)?))
 }
@@ -355,6 +394,24 @@ fn large_margin(
     let (best, _) = shifted.max_dim(-1, false);
     let count = demonstrated.sum(Kind::Float).clamp_min(1.0);
     Some(((best - q_taken) * demonstrated).sum(Kind::Float) / count * params.large_margin_weight)
+}
+
+/// `λ` times the mean Huber loss between each valid step's value of the action taken (`[B,
+/// train]`) and the larger of its episode's return (`[B, train]`) and that value: zero where the
+/// value is already at or above the return. `None` when λ is 0.
+fn self_imitation(
+    q_taken: &Tensor,
+    returns: &Tensor,
+    valid: &Tensor,
+    params: &DqnParams,
+) -> Option<Tensor> {
+    if params.self_imitation_weight <= 0.0 {
+        return None;
+    }
+    let bound = returns.maximum(&q_taken.detach());
+    let huber = q_taken.huber_loss(&bound, Reduction::None, params.huber_delta);
+    let count = valid.sum(Kind::Float).clamp_min(1.0);
+    Some((huber * valid).sum(Kind::Float) / count * params.self_imitation_weight)
 }
 
 /// Validates the window and the tensors; returns `(n_step, burn_in, train_steps)`.
@@ -384,6 +441,7 @@ fn check(
     for (what, v) in [
         ("large_margin_weight", params.large_margin_weight),
         ("large_margin", params.large_margin),
+        ("self_imitation_weight", params.self_imitation_weight),
     ] {
         if !(v >= 0.0 && v.is_finite()) {
             return Err(QNetError::Invalid(format!("{what} {v} is negative")));
@@ -423,6 +481,7 @@ fn check(
         ("done", &batch.done),
         ("valid", &batch.valid),
         ("demonstrated", &batch.demonstrated),
+        ("returns", &batch.returns),
     ] {
         if t.size() != want {
             return Err(QNetError::shape(

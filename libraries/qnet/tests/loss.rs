@@ -382,6 +382,83 @@ fn the_large_margin_term_ranks_the_demonstrated_action_by_hand() {
     );
 }
 
+/// The self-imitation term adds λ times the mean, over the valid trained steps, of the Huber loss
+/// between `Q(s, a)` and `max(R, Q(s, a))`: a step whose value is already above its return adds
+/// nothing, so returns below every value add no term at all.
+#[test]
+fn the_self_imitation_term_raises_values_below_their_returns_by_hand() {
+    let (burn_in, train, n, seed, delta) = (2, 6, 3, 23, 0.5);
+    let t = burn_in + train + n;
+    let graphs = graphs(4 * t, seed);
+    let w = windows(t, seed);
+    let online = QNet::new(config(), 7);
+    let target = QNet::new(config(), 8);
+    let q_on = values(
+        &online
+            .forward(&batch_of(&config(), w.b, w.t, &graphs), None)
+            .0,
+    );
+    let taken = |at: usize| f64::from(q_on[at * ACTIONS + w.actions[at] as usize]);
+    // Returns on either side of the values, by a margin beyond float error.
+    let mut r = rng(seed + 2);
+    let returns: Vec<f32> = (0..w.b * w.t)
+        .map(|at| (taken(at) + r.random_range(-1.5..1.5)) as f32)
+        .collect();
+    let loss = |returns: &[f32], self_imitation_weight: f64| {
+        let p = DqnParams {
+            gamma: 0.9,
+            n_step: n,
+            huber_delta: delta,
+            self_imitation_weight,
+            ..DqnParams::default()
+        };
+        let batch = sequence_batch(&w, &graphs, burn_in, train)
+            .with_returns(returns)
+            .unwrap();
+        f64::try_from(double_dqn_loss(&online, &target, &batch, &p).unwrap().0).unwrap()
+    };
+    let huber = |x: f64| {
+        if x.abs() <= delta {
+            0.5 * x * x
+        } else {
+            delta * (x.abs() - 0.5 * delta)
+        }
+    };
+    let (mut sum, mut count, mut below) = (0.0, 0, 0);
+    for b in 0..w.b {
+        for step in burn_in..burn_in + train {
+            let at = b * w.t + step;
+            if !w.valid[at] {
+                continue;
+            }
+            let gap = f64::from(returns[at]) - taken(at);
+            if gap > 0.0 {
+                sum += huber(gap);
+                below += 1;
+            }
+            count += 1;
+        }
+    }
+    assert!(
+        below > 0 && below < count,
+        "values on both sides of their returns"
+    );
+    let want = 1.5 * sum / f64::from(count);
+    let got = loss(&returns, 1.5) - loss(&returns, 0.0);
+    assert!((got - want).abs() < 1e-5 * want.max(1.0), "{got} vs {want}");
+    let low: Vec<f32> = (0..w.b * w.t).map(|at| (taken(at) - 1.0) as f32).collect();
+    assert!(
+        (loss(&low, 1.5) - loss(&low, 0.0)).abs() < 1e-9,
+        "values above their returns are left alone"
+    );
+    assert!(
+        sequence_batch(&w, &graphs, burn_in, train)
+            .with_returns(&returns[1..])
+            .is_err(),
+        "a return per step"
+    );
+}
+
 #[test]
 fn a_group_fits_the_mean_of_its_values_to_the_mean_of_its_targets() {
     tch::set_num_threads(1);
