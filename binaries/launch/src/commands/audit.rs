@@ -3,7 +3,9 @@
 //! runs; optionally each episode drawn as SVG.
 //!
 //! With frames after every integration step (`--record-every integration`) the audit is the
-//! world's own, to the bit; with frames at decision steps only it samples their ends.
+//! world's own, to the bit; with frames at decision steps only it samples their ends. It also
+//! says how the team stood against its targets (coverage by the targets' separation, the team's
+//! extent along them: `swarmbridge_sim::formation`).
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -12,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use serde::Serialize;
+use swarmbridge_sim::formation::{Formation, FormationSummary};
 use swarmbridge_sim::recording::{EpisodeAudit, Frame, RecordEvery, RecordingReader, reaudit};
 use swarmbridge_viz::{StripBuilder, View, Wanted, svg};
 
@@ -36,6 +39,7 @@ struct AuditReport<'a> {
     every: RecordEvery,
     experiment: &'a str,
     safety_violations: usize,
+    formation: &'a FormationSummary,
     episodes: &'a [EpisodeAudit],
 }
 
@@ -85,6 +89,8 @@ pub fn run(args: &Args) -> Result<()> {
         episodes.len(),
         episodes.iter().map(|e| e.frames).sum::<usize>()
     );
+    let formation = formation(&args.recording)?;
+    print_formation(&formation);
     if header.every == RecordEvery::Decision {
         println!(
             "(frames at decision steps only: the audit samples their ends; record with \
@@ -97,6 +103,7 @@ pub fn run(args: &Args) -> Result<()> {
             every: header.every,
             experiment: &header.experiment.name,
             safety_violations: violations,
+            formation: &formation,
             episodes: &episodes,
         };
         std::fs::write(path, serde_json::to_string_pretty(&report)?)
@@ -106,6 +113,40 @@ pub fn run(args: &Args) -> Result<()> {
         plot(&args.recording, dir)?;
     }
     Ok(())
+}
+
+/// The team's formation over every decision step of the recording.
+fn formation(recording: &Path) -> Result<FormationSummary> {
+    let reader = open(recording)?;
+    let mut formation = Formation::new(&reader.header.experiment.task);
+    for frame in reader {
+        formation.observe(&frame.with_context(|| format!("reading {}", recording.display()))?);
+    }
+    Ok(formation.summary())
+}
+
+fn print_formation(f: &FormationSummary) {
+    let bins: Vec<String> = f
+        .by_separation
+        .iter()
+        .filter_map(|b| {
+            let pct = b.coverage_pct()?;
+            let range = match b.to_r {
+                Some(to) => format!("{:.1}–{to:.1} r", b.from_r),
+                None => format!("≥ {:.1} r", b.from_r),
+            };
+            Some(format!("{range}: {pct:.1} % of {}", b.decision_steps))
+        })
+        .collect();
+    println!(
+        "coverage by the targets' separation (r: radio range; decision steps): {}",
+        bins.join(", ")
+    );
+    println!(
+        "team's extent along T1–T2 {:.2} r, its centroid {:.2} r from the targets' midpoint (means \
+         over {} decision steps)",
+        f.mean_extent_r, f.mean_centroid_offset_r, f.decision_steps
+    );
 }
 
 /// One SVG per episode: its last decision step drawn to scale, with every track since the
