@@ -170,10 +170,11 @@ pub struct Window {
 
 impl Replay {
     /// An empty replay of at most `capacity` transitions; rewards are stored times `reward_scale`,
-    /// and with each step its return to the episode's end discounted by `gamma`. An episode of `cut_at` steps was cut by its time limit: its last step is not `done`, so the
-    /// loss gives no target to the steps whose return crosses it; any shorter episode ended, and
-    /// its last step is `done` (`cut_at` `None`: every last step is). `group` agents' episodes of
-    /// an arena's episode are stored and sampled together (1: each agent's alone).
+    /// and with each step its return to the episode's end discounted by `gamma`. An episode of
+    /// `cut_at` steps was cut by its time limit: its last step is not `done`, so the loss gives
+    /// no target to the steps whose return crosses it; any shorter episode ended, and its last
+    /// step is `done` (`cut_at` `None`: every last step is). `group` agents' episodes of an
+    /// arena's episode are stored and sampled together (1: each agent's alone).
     pub fn new(
         shape: Shape,
         capacity: usize,

@@ -59,9 +59,9 @@ pub struct Formation {
     scale_m: f64,
     radio_range: f64,
     bins: Vec<SeparationBin>,
+    /// Sums over the decision steps seen (each one is in exactly one bin).
     extent_r: f64,
     centroid_offset_r: f64,
-    decision_steps: usize,
 }
 
 impl Formation {
@@ -91,7 +91,6 @@ impl Formation {
             bins,
             extent_r: 0.0,
             centroid_offset_r: 0.0,
-            decision_steps: 0,
         }
     }
 
@@ -108,6 +107,10 @@ impl Formation {
             .collect();
         let [t1, t2] = frame.targets.map(|t| Vector2::new(t[0], t[1]));
         let separation = (t2 - t1).norm() / self.radio_range;
+        // Not finite: a damaged frame, left out of the means as well.
+        let Some(bin) = self.bins.iter().rposition(|b| separation >= b.from_r) else {
+            return;
+        };
         let along = (t2 - t1).try_normalize(f64::EPSILON);
         let projections = agents
             .iter()
@@ -118,24 +121,23 @@ impl Formation {
         let centroid = agents.iter().sum::<Vector2<f64>>() / agents.len() as f64;
         self.extent_r += (high - low) / self.radio_range;
         self.centroid_offset_r += (centroid - (t1 + t2) / 2.0).norm() / self.radio_range;
-        self.decision_steps += 1;
-        if let Some(bin) = self.bins.iter_mut().rev().find(|b| separation >= b.from_r) {
-            bin.decision_steps += 1;
-            bin.bridged += usize::from(end.bridged);
-        }
+        let bin = &mut self.bins[bin];
+        bin.decision_steps += 1;
+        bin.bridged += usize::from(end.bridged);
     }
 
     /// The counts and means so far.
     pub fn summary(&self) -> FormationSummary {
+        let decision_steps = self.bins.iter().map(|b| b.decision_steps).sum();
         let mean = |sum: f64| {
-            if self.decision_steps == 0 {
+            if decision_steps == 0 {
                 0.0
             } else {
-                sum / self.decision_steps as f64
+                sum / decision_steps as f64
             }
         };
         FormationSummary {
-            decision_steps: self.decision_steps,
+            decision_steps,
             by_separation: self.bins.clone(),
             mean_extent_r: mean(self.extent_r),
             mean_centroid_offset_r: mean(self.centroid_offset_r),
@@ -216,6 +218,8 @@ mod tests {
         // Targets 3.2 r apart, a team in one point: not bridged.
         let far = [[0.5 - 1.6 * r, 0.5], [0.5 + 1.6 * r, 0.5]];
         f.observe(&frame(&task, &[[0.5, 0.5]; 3], far, false));
+        // A damaged frame (a target not finite) is counted nowhere.
+        f.observe(&frame(&task, &line, [[f64::NAN, 0.5], t2], true));
 
         let s = f.summary();
         assert_eq!(s.decision_steps, 3);
