@@ -360,16 +360,18 @@ pub struct EpisodeAudit {
     pub audit: AuditTotals,
 }
 
-/// Audits every frame of a recording again, with the header's model and task, episode by
+/// Audits every frame of a recording again, with its `header`'s model and task, episode by
 /// episode (ordered by arena, then episode). Frames must be in time order within an episode,
-/// as the world writes them; arenas may interleave.
-pub fn reaudit<R: BufRead>(
-    recording: RecordingReader<R>,
+/// as the world writes them; arenas may interleave. `frames` is a [`RecordingReader`], or one
+/// that other readings of the same pass look at on the way.
+pub fn reaudit(
+    header: &Header,
+    frames: impl IntoIterator<Item = Result<Frame, RecordingError>>,
 ) -> Result<Vec<EpisodeAudit>, RecordingError> {
-    let design = Design::new(recording.header.model.clone())?;
-    let auditor = Auditor::new(&design, &recording.header.experiment.task);
+    let design = Design::new(header.model.clone())?;
+    let auditor = Auditor::new(&design, &header.experiment.task);
     let mut episodes: BTreeMap<(u16, u32), (EpisodeAudit, Auditor, usize)> = BTreeMap::new();
-    for frame in recording {
+    for frame in frames {
         let frame = frame?;
         let (entry, auditor, bridged) = episodes
             .entry((frame.arena, frame.episode))
@@ -470,7 +472,8 @@ mod tests {
     #[test]
     fn the_reaudit_is_the_audit_of_the_same_states() {
         let (header, bytes, _) = recorded(RecordEvery::Integration, 2, 2);
-        let audits = reaudit(RecordingReader::new(bytes.as_slice()).unwrap()).unwrap();
+        let reader = RecordingReader::new(bytes.as_slice()).unwrap();
+        let audits = reaudit(&reader.header.clone(), reader).unwrap();
         assert_eq!(audits.len(), 2);
         // Replays the first episode and audits it directly.
         let design = Design::new(header.model.clone()).unwrap();

@@ -54,8 +54,16 @@ pub(crate) fn open(path: &Path) -> Result<RecordingReader<BufReader<File>>> {
 pub fn run(args: &Args) -> Result<()> {
     let recording = open(&args.recording)?;
     let header = recording.header.clone();
-    let episodes =
-        reaudit(recording).with_context(|| format!("auditing {}", args.recording.display()))?;
+    // One pass: the formation looks at every frame the audit reads.
+    let mut formation = Formation::new(&header.experiment.task);
+    let frames = recording.inspect(|frame| {
+        if let Ok(frame) = frame {
+            formation.observe(frame);
+        }
+    });
+    let episodes = reaudit(&header, frames)
+        .with_context(|| format!("auditing {}", args.recording.display()))?;
+    let formation = formation.summary();
     println!(
         "{}: experiment {}, {} agents, frames every {} step",
         args.recording.display(),
@@ -89,7 +97,6 @@ pub fn run(args: &Args) -> Result<()> {
         episodes.len(),
         episodes.iter().map(|e| e.frames).sum::<usize>()
     );
-    let formation = formation(&args.recording)?;
     print_formation(&formation);
     if header.every == RecordEvery::Decision {
         println!(
@@ -113,16 +120,6 @@ pub fn run(args: &Args) -> Result<()> {
         plot(&args.recording, dir)?;
     }
     Ok(())
-}
-
-/// The team's formation over every decision step of the recording.
-fn formation(recording: &Path) -> Result<FormationSummary> {
-    let reader = open(recording)?;
-    let mut formation = Formation::new(&reader.header.experiment.task);
-    for frame in reader {
-        formation.observe(&frame.with_context(|| format!("reading {}", recording.display()))?);
-    }
-    Ok(formation.summary())
 }
 
 fn print_formation(f: &FormationSummary) {
