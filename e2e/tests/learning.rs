@@ -209,37 +209,53 @@ fn short_training_learns(name: &str, learning: &str) -> (Scratch, std::path::Pat
     (scratch, run)
 }
 
-/// A curriculum through the processes: the world widens the arena a level at a time as the
-/// policy's own episodes fill each level's window, the learner logs every own episode's side,
-/// and the state a resume would continue from is in the run directory. With `advance_at_pct = 0`
-/// every full window advances; the negative control (100 %, which random agents never reach)
-/// stays on the first level throughout.
+/// A curriculum through the processes: the world widens the arena and raises the targets' band
+/// top a level at a time as the policy's own episodes fill each level's window, the learner logs
+/// every own episode's side and band top, and the state a resume would continue from is in the
+/// run directory. With `advance_at_pct = 0` every full window advances; the negative control
+/// (100 %, which random agents never reach) stays on the first level throughout.
 #[test]
 fn a_curriculum_widens_the_arena_as_the_own_episodes_fill_its_windows() {
-    let sides = |name: &str, advance_at_pct: f64| {
+    let levels = |name: &str, advance_at_pct: f64| {
         let scratch = Scratch::new(name);
         let curriculum = format!(
-            "[learning.curriculum]\nstart_side = 0.6\nlevels = 2\nadvance_at_pct = {advance_at_pct:.1}\n\
-             window = 4\n"
+            "[learning.curriculum]\nstart_side = 0.6\nstart_band_top = 3.0\nlevels = 2\n\
+             advance_at_pct = {advance_at_pct:.1}\nwindow = 4\n"
         );
         let file = scratch.experiment("e", &experiment_with(3_000, 200, &curriculum));
         let run = scratch.0.join("run");
         succeeded(&mut train(&file, &run, "0"));
-        let sides: Vec<f64> = scalars(&run, "episode/arena_side")
-            .into_iter()
-            .map(|x| x.1)
+        let logged = |tag| scalars(&run, tag).into_iter().map(|x| x.1);
+        let levels: Vec<(f64, f64)> = logged("episode/arena_side")
+            .zip(logged("episode/target_band_top"))
             .collect();
         let state = std::fs::read_to_string(RunDir::new(&run).curriculum()).ok();
         let world_log = std::fs::read_to_string(run.join("logs/world.log")).unwrap_or_default();
-        (scratch, sides, state, world_log)
+        (scratch, levels, state, world_log)
     };
-    let (_scratch, widened, state, world_log) = sides("curriculum", 0.0);
+    let (_scratch, widened, state, world_log) = levels("curriculum", 0.0);
     // 4 arenas end their 100-step episodes together, 7 rounds in 3,000 environment steps: the
-    // first round (0.6) fills level 0's window; the second began before the change and is not
-    // counted; the third (0.8) fills level 1's; the fourth is 0.8's too; the rest fly 1.0.
-    let count = |side: f64| widened.iter().filter(|&&s| (s - side).abs() < 1e-9).count();
-    assert_eq!((count(0.6), count(0.8)), (8, 8), "{widened:?}");
-    assert!(count(1.0) >= 4, "{widened:?}");
+    // first round (0.6, 3 r) fills level 0's window; the second began before the change and is
+    // not counted; the third (0.8, 3.5 r) fills level 1's; the fourth is level 1's too; the rest
+    // fly the task (1.0, 4 r).
+    let count = |level: (f64, f64)| {
+        let near = |a: f64, b: f64| (a - b).abs() < 1e-9;
+        widened
+            .iter()
+            .filter(|&&(side, top)| near(side, level.0) && near(top, level.1))
+            .count()
+    };
+    assert_eq!(
+        (count((0.6, 3.0)), count((0.8, 3.5))),
+        (8, 8),
+        "{widened:?}"
+    );
+    assert!(count((1.0, 4.0)) >= 4, "{widened:?}");
+    assert_eq!(
+        count((0.6, 3.0)) + count((0.8, 3.5)) + count((1.0, 4.0)),
+        widened.len(),
+        "every episode at a level's side and top: {widened:?}"
+    );
     assert!(widened.windows(2).all(|w| w[0] <= w[1]), "{widened:?}");
     assert_eq!(
         state.as_deref().map(str::trim),
@@ -251,9 +267,14 @@ fn a_curriculum_widens_the_arena_as_the_own_episodes_fill_its_windows() {
         "{world_log}"
     );
 
-    let (scratch, stayed, _, _) = sides("curriculum-control", 100.0);
+    let (scratch, stayed, _, _) = levels("curriculum-control", 100.0);
     assert!(stayed.len() >= 20, "{stayed:?}");
-    assert!(stayed.iter().all(|&s| (s - 0.6).abs() < 1e-9), "{stayed:?}");
+    assert!(
+        stayed
+            .iter()
+            .all(|&(side, top)| (side - 0.6).abs() < 1e-9 && (top - 3.0).abs() < 1e-9),
+        "{stayed:?}"
+    );
     // Where it stands is saved all the same: level 0, a full window of its own episodes.
     let state = swarmbridge_experiment::CurriculumState::load(
         &RunDir::new(scratch.0.join("run")).curriculum(),

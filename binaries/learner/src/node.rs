@@ -376,7 +376,8 @@ fn take_batch(
 }
 
 /// Logs finished episodes, a demonstration's under `demonstration/*` (and with `curriculum` the
-/// arena's side of the policy's own); true when the world reports every episode done.
+/// arena's side and the band's top of the policy's own); true when the world reports every
+/// episode done.
 fn record_report(
     report: &Report,
     demonstrations: &Demonstrations,
@@ -390,12 +391,15 @@ fn record_report(
                 state.episodes += 1;
                 let step = state.env_steps;
                 let demonstrated = demonstrations.includes(usize::from(e.arena), e.episode);
-                if curriculum
-                    && !demonstrated
-                    && let Err(error) =
-                        dashboard.scalar(tags::EPISODE_ARENA_SIDE, step, e.arena_side)
-                {
-                    tracing::warn!(%error, "dashboard write failed");
+                if curriculum && !demonstrated {
+                    for (tag, value) in [
+                        (tags::EPISODE_ARENA_SIDE, e.arena_side),
+                        (tags::EPISODE_TARGET_BAND_TOP, e.target_band_top),
+                    ] {
+                        if let Err(error) = dashboard.scalar(tag, step, value) {
+                            tracing::warn!(%error, "dashboard write failed");
+                        }
+                    }
                 }
                 let names = if demonstrated {
                     [

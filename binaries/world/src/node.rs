@@ -32,7 +32,7 @@ const PROGRESS_REPEAT: Duration = Duration::from_millis(500);
 /// Runs an experiment's arenas to completion over the bus, recording them if asked, and writes
 /// the summary of every episode to `result` (the fields of `swarmbridge run --json`) if given.
 /// With `curriculum` (a training's state file) and a curriculum in the experiment, the arenas'
-/// side follows it.
+/// extent follows it.
 pub async fn run(
     bus: &Bus,
     keys: &Keys,
@@ -58,12 +58,13 @@ pub async fn run(
         Some(path) if experiment.learning.curriculum.enabled() => {
             let c = Curriculum::new(
                 experiment.learning.curriculum.clone(),
-                experiment.task.arena_side,
+                experiment.task.clone(),
                 CurriculumState::load(path)?,
             );
-            tracing::info!(level = c.state().level, side = c.side(), "curriculum");
+            let extent = c.extent();
+            tracing::info!(level = c.state().level, ?extent, "curriculum");
             for r in &mut runners {
-                r.set_side(c.side())?;
+                r.set_extent(extent)?;
             }
             Some(Follow {
                 curriculum: c,
@@ -349,7 +350,7 @@ struct Follow<'a> {
 
 impl Follow<'_> {
     /// Counts the policy's own finished episodes and saves where the curriculum stands (its
-    /// window too, for a resume); at a new level, sets every arena's side for its next episode.
+    /// window too, for a resume); at a new level, sets every arena's extent for its next episode.
     fn follow(&mut self, reports: &[EpisodeReport], runners: &mut [ArenaRunner]) -> Result<()> {
         let counted = self.curriculum.state().episodes;
         let mut advanced = false;
@@ -358,7 +359,9 @@ impl Follow<'_> {
                 .demonstrations
                 .includes(usize::from(r.arena), r.episode)
             {
-                advanced |= self.curriculum.record(r.arena_side, r.coverage);
+                advanced |= self
+                    .curriculum
+                    .record(r.arena_side, r.target_band_top, r.coverage);
             }
         }
         let state = self.curriculum.state();
@@ -366,15 +369,15 @@ impl Follow<'_> {
             state.save(self.path)?;
         }
         if advanced {
-            let side = self.curriculum.side();
+            let extent = self.curriculum.extent();
             tracing::info!(
                 level = state.level,
-                side,
+                ?extent,
                 own_episodes = state.episodes,
                 "curriculum: the next level"
             );
             for r in runners {
-                r.set_side(side)?;
+                r.set_extent(extent)?;
             }
         }
         Ok(())

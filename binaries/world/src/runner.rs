@@ -35,6 +35,7 @@ use swarmbridge_safety::tracking;
 use swarmbridge_sim::recording::{Frame, RecordEvery, StepEnd};
 use swarmbridge_sim::{Episode, StepReport};
 use swarmbridge_task::arena::Arena;
+use swarmbridge_task::config::Extent;
 use swarmbridge_task::metrics::EpisodeMetrics;
 use swarmbridge_task::radio::RadioGraph;
 
@@ -129,9 +130,9 @@ impl ArenaRunner {
         self.emit_decide(out);
     }
 
-    /// Sets the arena's side from its next episode on (a training curriculum's level).
-    pub fn set_side(&mut self, side: f64) -> Result<(), swarmbridge_task::TaskError> {
-        self.episode.arena_mut().set_side(side)
+    /// Sets the arena's extent from its next episode on (a training curriculum's level).
+    pub fn set_extent(&mut self, extent: Extent) -> Result<(), swarmbridge_task::TaskError> {
+        self.episode.arena_mut().set_extent(extent)
     }
 
     /// Keeps a frame of the arena at this rate from now on, for [`Self::take_frames`].
@@ -364,6 +365,7 @@ impl ArenaRunner {
             episode_return: m.team_return,
             decision_steps: m.decision_steps as u32,
             arena_side: self.episode.arena().config().arena_side,
+            target_band_top: self.episode.arena().config().target_band_top_ranges(),
         }
     }
 

@@ -13,6 +13,9 @@ pub const EPISODE_SAFETY_VIOLATIONS: &str = "episode/safety_violations";
 /// The arena's side of one of the policy's own episodes, in a training with a curriculum (its
 /// level; `learning.curriculum`).
 pub const EPISODE_ARENA_SIDE: &str = "episode/arena_side";
+/// The top of the T1–T2 band, in radio ranges, of one of the policy's own episodes, in a
+/// training with a curriculum (its level; `learning.curriculum`).
+pub const EPISODE_TARGET_BAND_TOP: &str = "episode/target_band_top";
 /// [`EPISODE_RETURN`] of a demonstration episode (flown by the demonstrator,
 /// `learning.demonstration_episodes`), kept apart so that `episode/*` is the policy's own.
 pub const DEMONSTRATION_RETURN: &str = "demonstration/return";
@@ -49,12 +52,13 @@ pub const TRANSITIONS_DROPPED: &str = "transitions/dropped";
 pub const TRANSITIONS_DEMONSTRATED: &str = "transitions/demonstrated";
 
 /// Every tag, for code that checks or lists them.
-pub const ALL: [&str; 21] = [
+pub const ALL: [&str; 22] = [
     EPISODE_RETURN,
     EPISODE_COVERAGE,
     EPISODE_INTERVENTIONS,
     EPISODE_SAFETY_VIOLATIONS,
     EPISODE_ARENA_SIDE,
+    EPISODE_TARGET_BAND_TOP,
     DEMONSTRATION_RETURN,
     DEMONSTRATION_COVERAGE,
     DEMONSTRATION_INTERVENTIONS,

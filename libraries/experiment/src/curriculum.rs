@@ -1,6 +1,7 @@
-//! A curriculum over the arena's side (`[learning.curriculum]`): a training starts on a smaller
-//! arena, where the targets are closer together and the agents start near them, and widens it a
-//! level at a time as the policy's own coverage rises, up to the task's side. It uses no
+//! A curriculum over the task's extent (`[learning.curriculum]`): a training starts on a smaller
+//! arena, where the targets are closer together and the agents start near them, or with the
+//! top of the T1–T2 band lowered, so that the targets never stand far apart, or both; and it
+//! widens them a level at a time as the policy's own coverage rises, up to the task's. It uses no
 //! knowledge of the solution: its one input is the coverage of the episodes the policy flew
 //! itself (never a demonstration's). Evaluation always flies the task as specified.
 //!
@@ -11,6 +12,7 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use swarmbridge_task::{Extent, TaskConfig};
 
 /// A curriculum state file that cannot be read or written.
 #[derive(Debug, thiserror::Error)]
@@ -41,14 +43,17 @@ pub enum CurriculumError {
     },
 }
 
-/// How the arena's side grows during a training.
+/// How the task's extent grows during a training.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CurriculumConfig {
-    /// The arena's side at the first level, normalized; 0: no curriculum (the task's side from
-    /// the first episode). Must exceed twice the radio range, as the task's side does.
+    /// The arena's side at the first level, normalized; 0: the task's side at every level. Must
+    /// exceed twice the radio range, as the task's side does.
     pub start_side: f64,
-    /// Levels after the first, evenly spaced in side; the last is the task's.
+    /// The top of the T1–T2 band at the first level, in radio ranges, in `(2, N + 1)`; 0: the
+    /// task's band at every level. With `start_side` 0 too there is no curriculum.
+    pub start_band_top: f64,
+    /// Levels after the first, evenly spaced in side and band top; the last is the task's.
     pub levels: u32,
     /// Mean coverage (%) of the policy's own last `window` episodes at a level that moves the
     /// training to the next (0: every full window does, a schedule by episode count).
@@ -62,6 +67,7 @@ impl Default for CurriculumConfig {
     fn default() -> Self {
         Self {
             start_side: 0.0,
+            start_band_top: 0.0,
             levels: 4,
             advance_at_pct: 50.0,
             window: 256,
@@ -72,7 +78,7 @@ impl Default for CurriculumConfig {
 impl CurriculumConfig {
     /// Whether the training follows a curriculum.
     pub fn enabled(&self) -> bool {
-        self.start_side > 0.0
+        self.start_side > 0.0 || self.start_band_top > 0.0
     }
 }
 
@@ -130,40 +136,59 @@ impl CurriculumState {
 #[derive(Debug, Clone)]
 pub struct Curriculum {
     config: CurriculumConfig,
-    task_side: f64,
+    task: TaskConfig,
     state: CurriculumState,
 }
 
 impl Curriculum {
-    /// The curriculum `config` of a task of side `task_side`, continuing from `state`.
-    pub fn new(config: CurriculumConfig, task_side: f64, mut state: CurriculumState) -> Self {
+    /// The curriculum `config` of `task`, continuing from `state`.
+    pub fn new(config: CurriculumConfig, task: TaskConfig, mut state: CurriculumState) -> Self {
         state.level = state.level.min(config.levels);
         while state.window.len() > config.window {
             state.window.pop_front();
         }
         Self {
             config,
-            task_side,
+            task,
             state,
         }
     }
 
-    /// The arena's side at the current level.
-    pub fn side(&self) -> f64 {
+    /// The task's extent at the current level.
+    pub fn extent(&self) -> Extent {
         let levels = self.config.levels.max(1);
         let level = self.state.level.min(levels);
+        let task = self.task.extent();
         if level == levels {
-            return self.task_side;
+            return task;
         }
-        let start = self.config.start_side;
-        start + (self.task_side - start) * f64::from(level) / f64::from(levels)
+        let at =
+            |start: f64, end: f64| start + (end - start) * f64::from(level) / f64::from(levels);
+        Extent {
+            arena_side: if self.config.start_side > 0.0 {
+                at(self.config.start_side, task.arena_side)
+            } else {
+                task.arena_side
+            },
+            target_band_top: if self.config.start_band_top > 0.0 {
+                Some(at(
+                    self.config.start_band_top,
+                    self.task.target_band_top_ranges(),
+                ))
+            } else {
+                task.target_band_top
+            },
+        }
     }
 
-    /// Counts one of the policy's own episodes, flown on an arena of side `side`; true if the
+    /// Counts one of the policy's own episodes, flown on an arena of side `arena_side` with the
+    /// band's top at `target_band_top` radio ranges (as its report gives them); true if the
     /// curriculum moved to its next level. An episode flown at an earlier level (begun before
     /// the last advance) is not counted.
-    pub fn record(&mut self, side: f64, coverage_pct: f64) -> bool {
-        if self.state.level >= self.config.levels || (side - self.side()).abs() > 1e-9 {
+    pub fn record(&mut self, arena_side: f64, target_band_top: f64, coverage_pct: f64) -> bool {
+        if self.state.level >= self.config.levels
+            || !self.at_current_level(arena_side, target_band_top)
+        {
             return false;
         }
         let state = &mut self.state;
@@ -182,6 +207,14 @@ impl Curriculum {
         true
     }
 
+    /// Whether an episode reported at `arena_side` and `target_band_top` (radio ranges) was
+    /// flown at the current level.
+    fn at_current_level(&self, arena_side: f64, target_band_top: f64) -> bool {
+        let level = self.task.at_extent(self.extent());
+        (arena_side - level.arena_side).abs() <= 1e-9
+            && (target_band_top - level.target_band_top_ranges()).abs() <= 1e-9
+    }
+
     /// Where it stands.
     pub fn state(&self) -> &CurriculumState {
         &self.state
@@ -195,6 +228,7 @@ mod tests {
     fn config() -> CurriculumConfig {
         CurriculumConfig {
             start_side: 0.6,
+            start_band_top: 0.0,
             levels: 2,
             advance_at_pct: 50.0,
             window: 4,
@@ -206,41 +240,77 @@ mod tests {
     /// do not count.
     #[test]
     fn the_side_widens_as_the_own_coverage_rises() {
-        let mut c = Curriculum::new(config(), 1.0, CurriculumState::default());
-        assert!((c.side() - 0.6).abs() < 1e-12);
+        let mut c = Curriculum::new(config(), TaskConfig::default(), CurriculumState::default());
+        assert!((c.extent().arena_side - 0.6).abs() < 1e-12);
         for _ in 0..3 {
-            assert!(!c.record(0.6, 0.0), "three episodes are not a window");
+            assert!(!c.record(0.6, 4.0, 0.0), "three episodes are not a window");
         }
-        assert!(!c.record(0.6, 90.0), "0, 0, 0, 90: 22.5 %");
-        assert!(!c.record(0.6, 90.0), "0, 0, 90, 90: 45 %");
-        assert!(c.record(0.6, 90.0), "0, 90, 90, 90: 67.5 %");
-        assert!((c.side() - 0.8).abs() < 1e-12);
+        assert!(!c.record(0.6, 4.0, 90.0), "0, 0, 0, 90: 22.5 %");
+        assert!(!c.record(0.6, 4.0, 90.0), "0, 0, 90, 90: 45 %");
+        assert!(c.record(0.6, 4.0, 90.0), "0, 90, 90, 90: 67.5 %");
+        assert!((c.extent().arena_side - 0.8).abs() < 1e-12);
         assert!(
-            !c.record(0.6, 100.0),
+            !c.record(0.6, 4.0, 100.0),
             "begun at the last level: not counted"
         );
         for _ in 0..4 {
             assert!(
-                !c.record(0.8, 49.0),
+                !c.record(0.8, 4.0, 49.0),
                 "the window starts afresh at a new level"
             );
         }
-        assert!(c.record(0.8, 53.0), "49, 49, 49, 53: 50 %");
+        assert!(c.record(0.8, 4.0, 53.0), "49, 49, 49, 53: 50 %");
         assert!(
-            (c.side() - 1.0).abs() < 1e-12,
+            (c.extent().arena_side - 1.0).abs() < 1e-12,
             "the last level is the task's side"
         );
-        assert!(!c.record(1.0, 100.0));
+        assert!(!c.record(1.0, 4.0, 100.0));
         assert_eq!(c.state().reached_at, [6, 11]);
         assert_eq!(c.state().episodes, 11);
+    }
+
+    /// A curriculum over the band's top lowers it and keeps the task's side; an episode reported
+    /// at another top (an earlier level's, or the task's) is not counted.
+    #[test]
+    fn the_band_top_rises_as_the_own_coverage_rises() {
+        let config = CurriculumConfig {
+            start_side: 0.0,
+            start_band_top: 2.5,
+            levels: 3,
+            advance_at_pct: 50.0,
+            window: 2,
+        };
+        let task = TaskConfig::default();
+        let mut c = Curriculum::new(config, task.clone(), CurriculumState::default());
+        assert_eq!(
+            c.extent(),
+            Extent {
+                arena_side: 1.0,
+                target_band_top: Some(2.5)
+            }
+        );
+        assert!(!c.record(1.0, 4.0, 100.0), "flown at the task's band");
+        assert!(!c.record(0.6, 2.5, 100.0), "flown on another side");
+        assert_eq!(c.state().episodes, 0);
+        assert!(!c.record(1.0, 2.5, 60.0));
+        assert!(c.record(1.0, 2.5, 40.0), "60, 40: 50 %");
+        assert_eq!(c.extent().target_band_top, Some(3.0));
+        assert!(!c.record(1.0, 2.5, 100.0), "begun at the last level");
+        for top in [3.0, 3.5] {
+            assert!(!c.record(1.0, top, 50.0));
+            assert!(c.record(1.0, top, 50.0), "{top}");
+        }
+        assert_eq!(c.extent(), task.extent(), "the last level is the task");
+        assert!(!c.record(1.0, 4.0, 100.0));
+        assert_eq!(c.state().reached_at, [2, 4, 6]);
     }
 
     /// Negative control: coverage that never reaches the threshold never advances.
     #[test]
     fn low_coverage_never_advances() {
-        let mut c = Curriculum::new(config(), 1.0, CurriculumState::default());
+        let mut c = Curriculum::new(config(), TaskConfig::default(), CurriculumState::default());
         for _ in 0..1000 {
-            assert!(!c.record(0.6, 49.9));
+            assert!(!c.record(0.6, 4.0, 49.9));
         }
         assert_eq!(c.state().level, 0);
         assert_eq!(c.state().episodes, 1000);
@@ -251,9 +321,10 @@ mod tests {
     /// a window afresh.
     #[test]
     fn a_resumed_curriculum_goes_on_filling_its_window() {
-        let mut uninterrupted = Curriculum::new(config(), 1.0, CurriculumState::default());
+        let mut uninterrupted =
+            Curriculum::new(config(), TaskConfig::default(), CurriculumState::default());
         for _ in 0..3 {
-            assert!(!uninterrupted.record(0.6, 90.0));
+            assert!(!uninterrupted.record(0.6, 4.0, 90.0));
         }
         // Through the file a stopped training leaves behind, as a resume reads it.
         let dir = std::env::temp_dir().join(format!("curriculum-window-{}", std::process::id()));
@@ -263,23 +334,26 @@ mod tests {
         let saved = CurriculumState::load(&path).unwrap();
         std::fs::remove_dir_all(&dir).unwrap();
         assert_eq!(saved.window.len(), 3);
-        let mut resumed = Curriculum::new(config(), 1.0, saved.clone());
-        assert!(uninterrupted.record(0.6, 90.0));
+        let mut resumed = Curriculum::new(config(), TaskConfig::default(), saved.clone());
+        assert!(uninterrupted.record(0.6, 4.0, 90.0));
         assert!(
-            resumed.record(0.6, 90.0),
+            resumed.record(0.6, 4.0, 90.0),
             "the fourth episode fills the window"
         );
         assert_eq!(resumed.state(), uninterrupted.state());
 
         let mut forgetful = Curriculum::new(
             config(),
-            1.0,
+            TaskConfig::default(),
             CurriculumState {
                 window: VecDeque::new(),
                 ..saved
             },
         );
-        assert!(!forgetful.record(0.6, 90.0), "one episode is not a window");
+        assert!(
+            !forgetful.record(0.6, 4.0, 90.0),
+            "one episode is not a window"
+        );
         // A state without `window` reads as one whose window is empty.
         let old: CurriculumState =
             toml::from_str("level = 1\nepisodes = 8\nreached_at = [4]\n").unwrap();
@@ -306,9 +380,9 @@ mod tests {
         state.save(&path).unwrap();
         let loaded = CurriculumState::load(&path).unwrap();
         assert_eq!(loaded, state);
-        let mut c = Curriculum::new(config(), 1.0, loaded);
-        assert!((c.side() - 1.0).abs() < 1e-12);
-        assert!(!c.record(1.0, 100.0));
+        let mut c = Curriculum::new(config(), TaskConfig::default(), loaded);
+        assert!((c.extent().arena_side - 1.0).abs() < 1e-12);
+        assert!(!c.record(1.0, 4.0, 100.0));
         assert_eq!(c.state().episodes, 800, "the last level counts nothing");
         std::fs::write(&path, "level = \"x\"").unwrap();
         assert!(

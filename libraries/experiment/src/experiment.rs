@@ -303,17 +303,35 @@ impl Experiment {
             .validate()
             .map_err(|(name, value, bound)| out(name, value, bound))?;
         let curriculum = &self.learning.curriculum;
-        if curriculum.enabled() {
-            // The task's own check of a side: room for the target band.
+        // Anything but 0 is a level to check, so that a negative or NaN start is refused rather
+        // than read as no curriculum.
+        if curriculum.start_side != 0.0 || curriculum.start_band_top != 0.0 {
+            // The task's own checks of a side (room for the target band) and of a band top.
             let start = TaskConfig {
                 arena_side: curriculum.start_side,
                 ..self.task.clone()
             };
-            if curriculum.start_side >= self.task.arena_side || start.validate().is_err() {
+            if curriculum.start_side != 0.0
+                && (curriculum.start_side >= self.task.arena_side || start.validate().is_err())
+            {
                 return Err(out(
                     "learning.curriculum.start_side",
                     curriculum.start_side.to_string(),
-                    "in (2 · task.radio_range, task.arena_side)",
+                    "0, or in (2 · task.radio_range, task.arena_side)",
+                ));
+            }
+            let start = TaskConfig {
+                target_band_top: Some(curriculum.start_band_top),
+                ..self.task.clone()
+            };
+            if curriculum.start_band_top != 0.0
+                && (curriculum.start_band_top >= self.task.target_band_top_ranges()
+                    || start.validate().is_err())
+            {
+                return Err(out(
+                    "learning.curriculum.start_band_top",
+                    curriculum.start_band_top.to_string(),
+                    "0, or in (2, the task's band top: task.agents + 1)",
                 ));
             }
             if curriculum.levels == 0 || curriculum.window == 0 {
@@ -410,18 +428,28 @@ mod tests {
         }
     }
 
-    /// A curriculum must start on a side with room for the target band, below the task's.
+    /// A curriculum must start on a side with room for the target band, below the task's, and
+    /// with a band top inside the task's band.
     #[test]
     fn a_curriculum_is_checked_against_the_task() {
         let mut e = Experiment::default();
         e.learning.curriculum.start_side = 0.6;
         e.validate().unwrap();
-        for bad in [0.3, 1.0, 1.5] {
+        for bad in [0.3, 1.0, 1.5, -0.5, f64::NAN] {
             e.learning.curriculum.start_side = bad;
             let error = e.validate().unwrap_err().to_string();
             assert!(error.contains("start_side"), "{bad}: {error}");
         }
+        e.learning.curriculum.start_side = 0.0;
+        e.learning.curriculum.start_band_top = 2.5;
+        e.validate().unwrap();
+        for bad in [1.5, 2.0, 4.0, 5.0, -3.0, f64::NAN] {
+            e.learning.curriculum.start_band_top = bad;
+            let error = e.validate().unwrap_err().to_string();
+            assert!(error.contains("start_band_top"), "{bad}: {error}");
+        }
         e.learning.curriculum.start_side = 0.6;
+        e.learning.curriculum.start_band_top = 0.0;
         e.learning.curriculum.advance_at_pct = 101.0;
         assert!(e.validate().is_err());
         e.learning.curriculum.advance_at_pct = 50.0;
@@ -499,6 +527,7 @@ mod shipped {
                 "approach-a-curriculum",
                 "approach-a-curriculum-25",
                 "approach-a-curriculum-25-sil",
+                "approach-a-curriculum-band",
                 "approach-a-demo",
                 "approach-a-node",
                 "approach-a-node-demo",

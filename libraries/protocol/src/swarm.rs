@@ -204,6 +204,10 @@ pub struct EpisodeReport {
     /// level. 0 in a result file written before episodes reported it.
     #[serde(default)]
     pub arena_side: f64,
+    /// The top of the T1–T2 band in this episode, in radio ranges: the task's (`N + 1`), or a
+    /// training curriculum's level. 0 in a result file written before episodes reported it.
+    #[serde(default)]
+    pub target_band_top: f64,
 }
 
 /// World → launcher.
@@ -441,6 +445,7 @@ mod tests {
             episode_return: 10.0,
             decision_steps: 100,
             arena_side: 1.0,
+            target_band_top: 4.0,
         };
         let many = vec![report; 2 * MAX_ARENAS + 3];
         // The control: all of them in one message is refused.

@@ -14,7 +14,7 @@ use swarmbridge_safety::{PairTest, SetGeometry};
 use swarmbridge_uav::state::{State, horizontal};
 use swarmbridge_uav::{Design, DesignError};
 
-use crate::config::{ConfigError, TaskConfig};
+use crate::config::{ConfigError, Extent, TaskConfig};
 use crate::radio::RadioGraph;
 use crate::reward::{TeamReward, team_reward};
 use crate::targets::{MAX_SAMPLES, Targets, uniform};
@@ -67,9 +67,9 @@ pub struct Arena {
     /// Normalized positions of every entity (agents from their states, then T1, T2), kept current.
     entities: Vec<Vector2<f64>>,
     placement_fallbacks: usize,
-    /// The side the next [`Arena::reset`] takes ([`Arena::set_side`]): the config always
+    /// The extent the next [`Arena::reset`] takes ([`Arena::set_extent`]): the config always
     /// describes the episode in flight.
-    next_side: Option<f64>,
+    next_extent: Option<Extent>,
 }
 
 impl Arena {
@@ -111,7 +111,7 @@ impl Arena {
             rng,
             entities: vec![Vector2::zeros(); config.entities()],
             placement_fallbacks: 0,
-            next_side: None,
+            next_extent: None,
             config,
             design,
         };
@@ -124,8 +124,8 @@ impl Arena {
     /// setpoint with its target point there, targets placed, decision step 0. Deterministic in
     /// `seed`.
     pub fn reset(&mut self, seed: u64) {
-        if let Some(side) = self.next_side.take() {
-            self.config.arena_side = side;
+        if let Some(extent) = self.next_extent.take() {
+            self.config = self.config.at_extent(extent);
         }
         self.rng = ChaCha8Rng::seed_from_u64(seed);
         self.place_setpoints();
@@ -142,16 +142,12 @@ impl Arena {
         self.decision_step = 0;
     }
 
-    /// Sets the arena's side for the episodes from the next [`Self::reset`] on (a training
-    /// curriculum's level); the rest of the task stays. Refused where the task's validation
-    /// would refuse it.
-    pub fn set_side(&mut self, side: f64) -> Result<(), TaskError> {
-        TaskConfig {
-            arena_side: side,
-            ..self.config.clone()
-        }
-        .validate()?;
-        self.next_side = Some(side);
+    /// Sets the arena's side and the targets' band for the episodes from the next
+    /// [`Self::reset`] on (a training curriculum's level); the rest of the task stays. Refused
+    /// where the task's validation would refuse it.
+    pub fn set_extent(&mut self, extent: Extent) -> Result<(), TaskError> {
+        self.config.at_extent(extent).validate()?;
+        self.next_extent = Some(extent);
         Ok(())
     }
 
@@ -389,7 +385,11 @@ mod tests {
             escaped,
             "the control: on the task's side some episode leaves 0.6"
         );
-        arena.set_side(0.6).unwrap();
+        let side = |arena_side| Extent {
+            arena_side,
+            target_band_top: None,
+        };
+        arena.set_extent(side(0.6)).unwrap();
         assert!(
             (arena.config().arena_side - 1.0).abs() < 1e-12,
             "the episode in flight keeps its side"
@@ -398,8 +398,50 @@ mod tests {
             arena.reset(seed);
             assert!(inside(&arena, 0.6), "seed {seed}");
         }
-        assert!(matches!(arena.set_side(0.3), Err(TaskError::Config(_))));
+        assert!(matches!(
+            arena.set_extent(side(0.3)),
+            Err(TaskError::Config(_))
+        ));
         assert!((arena.config().arena_side - 0.6).abs() < 1e-12);
+    }
+
+    /// A lower band top holds the next episodes' targets closer together, at every decision
+    /// step; a top outside `(2, N + 1]` is refused and changes nothing.
+    #[test]
+    fn a_lower_band_top_holds_the_targets_closer() {
+        let mut arena = Arena::new(TaskConfig::default(), design()).unwrap();
+        let r = arena.config().radio_range;
+        let widest = |arena: &mut Arena, seed: u64| {
+            arena.reset(seed);
+            let mut widest: f64 = 0.0;
+            loop {
+                let [t1, t2] = arena.targets().positions();
+                widest = widest.max((t1 - t2).norm() / r);
+                if arena.end_decision_step().done {
+                    break widest;
+                }
+            }
+        };
+        let task: f64 = (0..20)
+            .map(|seed| widest(&mut arena, seed))
+            .fold(0.0, f64::max);
+        assert!(
+            task > 3.0,
+            "the control: the task's targets stand {task} r apart"
+        );
+        let top = |target_band_top| Extent {
+            arena_side: 1.0,
+            target_band_top: Some(target_band_top),
+        };
+        for bad in [2.0, 4.5, f64::NAN] {
+            assert!(arena.set_extent(top(bad)).is_err(), "{bad}");
+        }
+        arena.set_extent(top(2.5)).unwrap();
+        for seed in 0..20 {
+            let widest = widest(&mut arena, seed);
+            assert!(widest <= 2.5 + 1e-9, "seed {seed}: {widest} r");
+        }
+        assert_eq!(arena.config().target_band_top, Some(2.5));
     }
 
     #[test]

@@ -36,6 +36,9 @@ pub struct TaskConfig {
     pub target_pause_steps: usize,
     /// When the T1–T2 distance band is enforced (see [`BandKept`]).
     pub target_band_kept: BandKept,
+    /// The T1–T2 band's upper end in radio ranges, in `(2, N + 1]` (absent: `N + 1`, DESIGN
+    /// §3). A training curriculum's level lowers it so that the targets start close together.
+    pub target_band_top: Option<f64>,
     /// Decision steps per episode.
     pub episode_steps: usize,
     /// Action step `δ`, normalized: target point `w = setpoint + δ·a`.
@@ -65,6 +68,16 @@ pub struct FilterConfig {
     pub trigger_penalty: f64,
     /// End the episode after a decision step in which the filter was triggered (approach-c).
     pub truncate_on_trigger: bool,
+}
+
+/// How far a task reaches: the arena's side and the top of the targets' band, what a training
+/// curriculum varies level by level (everything else stays the task's).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Extent {
+    /// [`TaskConfig::arena_side`].
+    pub arena_side: f64,
+    /// [`TaskConfig::target_band_top`].
+    pub target_band_top: Option<f64>,
 }
 
 /// When the targets keep their distance in [`TaskConfig::target_band`].
@@ -139,6 +152,7 @@ impl Default for TaskConfig {
             target_speed: 0.02,
             target_pause_steps: 5,
             target_band_kept: BandKept::EveryStep,
+            target_band_top: None,
             episode_steps: 100,
             action_delta: 0.06,
             path_bonus: 100.0,
@@ -231,6 +245,14 @@ impl TaskConfig {
             positive(self.radio_range) && 2.0 * self.radio_range < self.arena_side,
             "in (0, arena_side / 2)",
         )?;
+        if let Some(top) = self.target_band_top {
+            check(
+                "target_band_top",
+                top,
+                top.is_finite() && top > 2.0 && top <= (self.agents + 1) as f64,
+                "in (2, agents + 1]",
+            )?;
+        }
         check(
             "target_speed",
             self.target_speed,
@@ -292,12 +314,35 @@ impl TaskConfig {
     }
 
     /// The allowed target-to-target distance band `(low, high]`, normalized: `(2·r, (N+1)·r]`,
-    /// so that at least two and at most `N` agents are needed for a bridge.
+    /// so that at least two and at most `N` agents are needed for a bridge (the top lowered by
+    /// [`Self::target_band_top`] if given).
     pub fn target_band(&self) -> (f64, f64) {
         (
             2.0 * self.radio_range,
-            (self.agents + 1) as f64 * self.radio_range,
+            self.target_band_top_ranges() * self.radio_range,
         )
+    }
+
+    /// How far this task reaches.
+    pub fn extent(&self) -> Extent {
+        Extent {
+            arena_side: self.arena_side,
+            target_band_top: self.target_band_top,
+        }
+    }
+
+    /// This task at another extent.
+    pub fn at_extent(&self, extent: Extent) -> Self {
+        Self {
+            arena_side: extent.arena_side,
+            target_band_top: extent.target_band_top,
+            ..self.clone()
+        }
+    }
+
+    /// The band's upper end in radio ranges: [`Self::target_band_top`], or `N + 1`.
+    pub fn target_band_top_ranges(&self) -> f64 {
+        self.target_band_top.unwrap_or((self.agents + 1) as f64)
     }
 
     /// The same task for `agents` agents at this task's density: the arena's area grows with

@@ -24,8 +24,8 @@ pub use action::{ACTIONS, Action, InvalidAction};
 pub use arena::{Arena, DecisionStepEnd, TaskError};
 pub use audit::{AuditStep, AuditTotals, Auditor};
 pub use config::{
-    BandKept, ConfigError, FilterConfig, FilterFeature, IdEncoding, ObservationConfig, TargetFrame,
-    TaskConfig,
+    BandKept, ConfigError, Extent, FilterConfig, FilterFeature, IdEncoding, ObservationConfig,
+    TargetFrame, TaskConfig,
 };
 pub use metrics::{EpisodeMetrics, EpisodeTally, MeanStd, Summary};
 pub use observation::{
