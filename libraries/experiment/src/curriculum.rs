@@ -5,8 +5,9 @@
 //! knowledge of the solution: its one input is the coverage of the episodes the policy flew
 //! itself (never a demonstration's). Evaluation always flies the task as specified.
 //!
-//! The observation carries no absolute position (neighbours and targets are offsets scaled by
-//! the radio range), so what the policy learnt on a small arena means the same on a larger one.
+//! The observation carries positions in arena coordinates (DESIGN §3's node features), so a
+//! policy trained on a small side has seen only part of the task's coordinates; a curriculum
+//! over the band's top alone keeps the task's arena at every level.
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
