@@ -528,6 +528,7 @@ mod shipped {
                 "approach-a-curriculum-25",
                 "approach-a-curriculum-25-sil",
                 "approach-a-curriculum-band",
+                "approach-a-curriculum-band-40",
                 "approach-a-curriculum-band-vdn",
                 "approach-a-demo",
                 "approach-a-node",
