@@ -529,6 +529,7 @@ mod shipped {
                 "approach-a-curriculum-25-sil",
                 "approach-a-curriculum-band",
                 "approach-a-curriculum-band-40",
+                "approach-a-curriculum-band-40-vdn",
                 "approach-a-curriculum-band-vdn",
                 "approach-a-demo",
                 "approach-a-node",
