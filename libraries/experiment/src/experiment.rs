@@ -331,7 +331,7 @@ impl Experiment {
                 return Err(out(
                     "learning.curriculum.start_band_top",
                     curriculum.start_band_top.to_string(),
-                    "0, or in (2, the task's band top: task.agents + 1)",
+                    "0, or in (2, the task's band top: task.target_band_top, else task.agents + 1)",
                 ));
             }
             if curriculum.levels == 0 || curriculum.window == 0 {
