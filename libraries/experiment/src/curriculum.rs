@@ -54,6 +54,11 @@ pub struct CurriculumConfig {
     /// The top of the T1–T2 band at the first level, in radio ranges, in `(2, N + 1)`; 0: the
     /// task's band at every level. With `start_side` 0 too there is no curriculum.
     pub start_band_top: f64,
+    /// With `start_band_top`: the band's width in radio ranges at every level before the last,
+    /// its floor rising with its top (never below the task's floor), so that a level is passed
+    /// only by bridging the farthest targets it has; 0: the floor stays the task's. The last
+    /// level is the task's whole band.
+    pub band_width: f64,
     /// Levels after the first, evenly spaced in side and band top; the last is the task's.
     pub levels: u32,
     /// Mean coverage (%) of the policy's own last `window` episodes at a level that moves the
@@ -69,6 +74,7 @@ impl Default for CurriculumConfig {
         Self {
             start_side: 0.0,
             start_band_top: 0.0,
+            band_width: 0.0,
             levels: 4,
             advance_at_pct: 50.0,
             window: 256,
@@ -165,20 +171,27 @@ impl Curriculum {
         }
         let at =
             |start: f64, end: f64| start + (end - start) * f64::from(level) / f64::from(levels);
+        let top = if self.config.start_band_top > 0.0 {
+            Some(at(
+                self.config.start_band_top,
+                self.task.target_band_top_ranges(),
+            ))
+        } else {
+            task.target_band_top
+        };
+        let floor = top
+            .map(|top| top - self.config.band_width)
+            .filter(|&floor| {
+                self.config.band_width > 0.0 && floor > self.task.target_band_floor_ranges()
+            });
         Extent {
             arena_side: if self.config.start_side > 0.0 {
                 at(self.config.start_side, task.arena_side)
             } else {
                 task.arena_side
             },
-            target_band_top: if self.config.start_band_top > 0.0 {
-                Some(at(
-                    self.config.start_band_top,
-                    self.task.target_band_top_ranges(),
-                ))
-            } else {
-                task.target_band_top
-            },
+            target_band_top: top,
+            target_band_floor: floor.or(task.target_band_floor),
         }
     }
 
@@ -209,7 +222,7 @@ impl Curriculum {
     }
 
     /// Whether an episode reported at `arena_side` and `target_band_top` (radio ranges) was
-    /// flown at the current level.
+    /// flown at the current level. The band's floor need not be compared: it follows its top.
     fn at_current_level(&self, arena_side: f64, target_band_top: f64) -> bool {
         let level = self.task.at_extent(self.extent());
         (arena_side - level.arena_side).abs() <= 1e-9
@@ -229,10 +242,10 @@ mod tests {
     fn config() -> CurriculumConfig {
         CurriculumConfig {
             start_side: 0.6,
-            start_band_top: 0.0,
             levels: 2,
             advance_at_pct: 50.0,
             window: 4,
+            ..CurriculumConfig::default()
         }
     }
 
@@ -275,11 +288,11 @@ mod tests {
     #[test]
     fn the_band_top_rises_as_the_own_coverage_rises() {
         let config = CurriculumConfig {
-            start_side: 0.0,
             start_band_top: 2.5,
             levels: 3,
             advance_at_pct: 50.0,
             window: 2,
+            ..CurriculumConfig::default()
         };
         let task = TaskConfig::default();
         let mut c = Curriculum::new(config, task.clone(), CurriculumState::default());
@@ -287,7 +300,8 @@ mod tests {
             c.extent(),
             Extent {
                 arena_side: 1.0,
-                target_band_top: Some(2.5)
+                target_band_top: Some(2.5),
+                target_band_floor: None,
             }
         );
         assert!(!c.record(1.0, 4.0, 100.0), "flown at the task's band");
@@ -304,6 +318,47 @@ mod tests {
         assert_eq!(c.extent(), task.extent(), "the last level is the task");
         assert!(!c.record(1.0, 4.0, 100.0));
         assert_eq!(c.state().reached_at, [2, 4, 6]);
+    }
+
+    /// With a band width the band's floor rises with its top, never below the task's floor, and
+    /// the last level is the task's whole band; without one (the control) the floor stays the
+    /// task's at every level.
+    #[test]
+    fn the_band_floor_rises_with_its_top() {
+        let config = CurriculumConfig {
+            start_band_top: 2.5,
+            band_width: 0.75,
+            levels: 3,
+            advance_at_pct: 50.0,
+            window: 1,
+            ..CurriculumConfig::default()
+        };
+        let task = TaskConfig::default();
+        let mut c = Curriculum::new(config.clone(), task.clone(), CurriculumState::default());
+        let mut bands = vec![(c.extent().target_band_floor, c.extent().target_band_top)];
+        for top in [2.5, 3.0, 3.5] {
+            assert!(c.record(1.0, top, 100.0), "{top}");
+            bands.push((c.extent().target_band_floor, c.extent().target_band_top));
+        }
+        assert_eq!(
+            bands,
+            [
+                (None, Some(2.5)),
+                (Some(2.25), Some(3.0)),
+                (Some(2.75), Some(3.5)),
+                (None, None),
+            ]
+        );
+        assert_eq!(c.extent(), task.extent(), "the last level is the task");
+        let control = CurriculumConfig {
+            band_width: 0.0,
+            ..config
+        };
+        let mut c = Curriculum::new(control, task, CurriculumState::default());
+        for top in [2.5, 3.0, 3.5] {
+            assert_eq!(c.extent().target_band_floor, None, "{top}");
+            assert!(c.record(1.0, top, 100.0), "{top}");
+        }
     }
 
     /// Negative control: coverage that never reaches the threshold never advances.

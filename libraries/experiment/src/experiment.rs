@@ -334,6 +334,16 @@ impl Experiment {
                     "0, or in (2, the task's band top: task.target_band_top, else task.agents + 1)",
                 ));
             }
+            let width = curriculum.band_width;
+            if !(width == 0.0
+                || width.is_finite() && width > 0.0 && curriculum.start_band_top != 0.0)
+            {
+                return Err(out(
+                    "learning.curriculum.band_width",
+                    curriculum.band_width.to_string(),
+                    "0, or > 0 with learning.curriculum.start_band_top set",
+                ));
+            }
             if curriculum.levels == 0 || curriculum.window == 0 {
                 return Err(out(
                     "learning.curriculum.levels",
@@ -429,7 +439,7 @@ mod tests {
     }
 
     /// A curriculum must start on a side with room for the target band, below the task's, and
-    /// with a band top inside the task's band.
+    /// with a band top inside the task's band; a band window needs a band top.
     #[test]
     fn a_curriculum_is_checked_against_the_task() {
         let mut e = Experiment::default();
@@ -448,8 +458,23 @@ mod tests {
             let error = e.validate().unwrap_err().to_string();
             assert!(error.contains("start_band_top"), "{bad}: {error}");
         }
-        e.learning.curriculum.start_side = 0.6;
+        e.learning.curriculum.start_band_top = 2.5;
+        e.learning.curriculum.band_width = 0.75;
+        e.validate().unwrap();
+        for bad in [-0.5, f64::NAN, f64::INFINITY] {
+            e.learning.curriculum.band_width = bad;
+            let error = e.validate().unwrap_err().to_string();
+            assert!(error.contains("band_width"), "{bad}: {error}");
+        }
+        e.learning.curriculum.band_width = 0.75;
         e.learning.curriculum.start_band_top = 0.0;
+        e.learning.curriculum.start_side = 0.6;
+        let error = e.validate().unwrap_err().to_string();
+        assert!(
+            error.contains("band_width"),
+            "a window without a band top: {error}"
+        );
+        e.learning.curriculum.band_width = 0.0;
         e.learning.curriculum.advance_at_pct = 101.0;
         assert!(e.validate().is_err());
         e.learning.curriculum.advance_at_pct = 50.0;
@@ -531,6 +556,7 @@ mod shipped {
                 "approach-a-curriculum-band-40",
                 "approach-a-curriculum-band-40-vdn",
                 "approach-a-curriculum-band-vdn",
+                "approach-a-curriculum-floor-vdn",
                 "approach-a-demo",
                 "approach-a-node",
                 "approach-a-node-demo",

@@ -388,6 +388,7 @@ mod tests {
         let side = |arena_side| Extent {
             arena_side,
             target_band_top: None,
+            target_band_floor: None,
         };
         arena.set_extent(side(0.6)).unwrap();
         assert!(
@@ -405,43 +406,75 @@ mod tests {
         assert!((arena.config().arena_side - 0.6).abs() < 1e-12);
     }
 
+    /// The targets' separation over every decision step of an episode, in radio ranges: its
+    /// least and its greatest.
+    fn separations(arena: &mut Arena, seed: u64) -> (f64, f64) {
+        let r = arena.config().radio_range;
+        arena.reset(seed);
+        let (mut least, mut greatest) = (f64::INFINITY, 0.0_f64);
+        loop {
+            let [t1, t2] = arena.targets().positions();
+            let d = (t1 - t2).norm() / r;
+            (least, greatest) = (least.min(d), greatest.max(d));
+            if arena.end_decision_step().done {
+                return (least, greatest);
+            }
+        }
+    }
+
+    fn band(top: Option<f64>, floor: Option<f64>) -> Extent {
+        Extent {
+            arena_side: 1.0,
+            target_band_top: top,
+            target_band_floor: floor,
+        }
+    }
+
     /// A lower band top holds the next episodes' targets closer together, at every decision
     /// step; a top outside `(2, N + 1]` is refused and changes nothing.
     #[test]
     fn a_lower_band_top_holds_the_targets_closer() {
         let mut arena = Arena::new(TaskConfig::default(), design()).unwrap();
-        let r = arena.config().radio_range;
-        let widest = |arena: &mut Arena, seed: u64| {
-            arena.reset(seed);
-            let mut widest: f64 = 0.0;
-            loop {
-                let [t1, t2] = arena.targets().positions();
-                widest = widest.max((t1 - t2).norm() / r);
-                if arena.end_decision_step().done {
-                    break widest;
-                }
-            }
-        };
-        let task: f64 = (0..20)
-            .map(|seed| widest(&mut arena, seed))
+        let task = (0..20)
+            .map(|seed| separations(&mut arena, seed).1)
             .fold(0.0, f64::max);
         assert!(
             task > 3.0,
             "the control: the task's targets stand {task} r apart"
         );
-        let top = |target_band_top| Extent {
-            arena_side: 1.0,
-            target_band_top: Some(target_band_top),
-        };
         for bad in [2.0, 4.5, f64::NAN] {
-            assert!(arena.set_extent(top(bad)).is_err(), "{bad}");
+            assert!(arena.set_extent(band(Some(bad), None)).is_err(), "{bad}");
         }
-        arena.set_extent(top(2.5)).unwrap();
+        arena.set_extent(band(Some(2.5), None)).unwrap();
         for seed in 0..20 {
-            let widest = widest(&mut arena, seed);
+            let (_, widest) = separations(&mut arena, seed);
             assert!(widest <= 2.5 + 1e-9, "seed {seed}: {widest} r");
         }
         assert_eq!(arena.config().target_band_top, Some(2.5));
+    }
+
+    /// A raised band floor keeps the next episodes' targets apart at every decision step, within
+    /// a lowered top too; a floor outside `[2, top)` is refused and changes nothing.
+    #[test]
+    fn a_raised_band_floor_holds_the_targets_apart() {
+        let mut arena = Arena::new(TaskConfig::default(), design()).unwrap();
+        let task = (0..20)
+            .map(|seed| separations(&mut arena, seed).0)
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            task < 2.5,
+            "the control: the task's targets come within {task} r"
+        );
+        for (top, bad) in [(None, 1.5), (None, 4.0), (Some(3.0), 3.0), (None, f64::NAN)] {
+            assert!(arena.set_extent(band(top, Some(bad))).is_err(), "{bad}");
+        }
+        arena.set_extent(band(Some(3.5), Some(2.75))).unwrap();
+        for seed in 0..20 {
+            let (closest, widest) = separations(&mut arena, seed);
+            assert!(closest > 2.75 - 1e-9, "seed {seed}: {closest} r");
+            assert!(widest <= 3.5 + 1e-9, "seed {seed}: {widest} r");
+        }
+        assert_eq!(arena.config().target_band_floor, Some(2.75));
     }
 
     #[test]

@@ -39,6 +39,9 @@ pub struct TaskConfig {
     /// The T1–T2 band's upper end in radio ranges, in `(2, N + 1]` (absent: `N + 1`, DESIGN
     /// §3). A training curriculum's level lowers it so that the targets start close together.
     pub target_band_top: Option<f64>,
+    /// The T1–T2 band's lower end in radio ranges, in `[2, top)` (absent: 2, DESIGN §3). A
+    /// training curriculum's level raises it so that only targets that stand apart are flown.
+    pub target_band_floor: Option<f64>,
     /// Decision steps per episode.
     pub episode_steps: usize,
     /// Action step `δ`, normalized: target point `w = setpoint + δ·a`.
@@ -70,7 +73,7 @@ pub struct FilterConfig {
     pub truncate_on_trigger: bool,
 }
 
-/// How far a task reaches: the arena's side and the top of the targets' band, what a training
+/// How far a task reaches: the arena's side and the ends of the targets' band, what a training
 /// curriculum varies level by level (everything else stays the task's).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Extent {
@@ -78,6 +81,8 @@ pub struct Extent {
     pub arena_side: f64,
     /// [`TaskConfig::target_band_top`].
     pub target_band_top: Option<f64>,
+    /// [`TaskConfig::target_band_floor`].
+    pub target_band_floor: Option<f64>,
 }
 
 /// When the targets keep their distance in [`TaskConfig::target_band`].
@@ -153,6 +158,7 @@ impl Default for TaskConfig {
             target_pause_steps: 5,
             target_band_kept: BandKept::EveryStep,
             target_band_top: None,
+            target_band_floor: None,
             episode_steps: 100,
             action_delta: 0.06,
             path_bonus: 100.0,
@@ -253,6 +259,14 @@ impl TaskConfig {
                 "in (2, agents + 1]",
             )?;
         }
+        if let Some(floor) = self.target_band_floor {
+            check(
+                "target_band_floor",
+                floor,
+                floor.is_finite() && floor >= 2.0 && floor < self.target_band_top_ranges(),
+                "in [2, the band's top: target_band_top, else agents + 1)",
+            )?;
+        }
         check(
             "target_speed",
             self.target_speed,
@@ -315,10 +329,10 @@ impl TaskConfig {
 
     /// The allowed target-to-target distance band `(low, high]`, normalized: `(2·r, (N+1)·r]`,
     /// so that at least two and at most `N` agents are needed for a bridge (the top lowered by
-    /// [`Self::target_band_top`] if given).
+    /// [`Self::target_band_top`], the floor raised by [`Self::target_band_floor`], if given).
     pub fn target_band(&self) -> (f64, f64) {
         (
-            2.0 * self.radio_range,
+            self.target_band_floor_ranges() * self.radio_range,
             self.target_band_top_ranges() * self.radio_range,
         )
     }
@@ -328,6 +342,7 @@ impl TaskConfig {
         Extent {
             arena_side: self.arena_side,
             target_band_top: self.target_band_top,
+            target_band_floor: self.target_band_floor,
         }
     }
 
@@ -336,6 +351,7 @@ impl TaskConfig {
         Self {
             arena_side: extent.arena_side,
             target_band_top: extent.target_band_top,
+            target_band_floor: extent.target_band_floor,
             ..self.clone()
         }
     }
@@ -343,6 +359,11 @@ impl TaskConfig {
     /// The band's upper end in radio ranges: [`Self::target_band_top`], or `N + 1`.
     pub fn target_band_top_ranges(&self) -> f64 {
         self.target_band_top.unwrap_or((self.agents + 1) as f64)
+    }
+
+    /// The band's lower end in radio ranges: [`Self::target_band_floor`], or 2.
+    pub fn target_band_floor_ranges(&self) -> f64 {
+        self.target_band_floor.unwrap_or(2.0)
     }
 
     /// The same task for `agents` agents at this task's density: the arena's area grows with

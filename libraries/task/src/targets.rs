@@ -6,7 +6,8 @@
 //! ([`Leg::position_at`]), so the motion a pick predicts is bit-for-bit the motion that happens.
 //!
 //! # What is guaranteed
-//! With `(low, high] = (2·r_comm, (N+1)·r_comm]`:
+//! With `(low, high]` the task's band ([`TaskConfig::target_band`]; DESIGN §3's is
+//! `(2·r_comm, (N+1)·r_comm]`):
 //!
 //! 1. **At every decision step of every episode** (after placement and after every
 //!    [`Targets::advance`]), the T1–T2 distance is in `(low, high]`. Targets only move between
