@@ -63,9 +63,7 @@ pub async fn run(
             );
             let extent = c.extent();
             tracing::info!(level = c.state().level, ?extent, "curriculum");
-            for r in &mut runners {
-                r.set_extent(extent)?;
-            }
+            set_extents(&c, &mut runners)?;
             Some(Follow {
                 curriculum: c,
                 path,
@@ -350,7 +348,7 @@ struct Follow<'a> {
 
 impl Follow<'_> {
     /// Counts the policy's own finished episodes and saves where the curriculum stands (its
-    /// window too, for a resume); at a new level, sets every arena's extent for its next episode.
+    /// window too, for a resume); at a new level, sets the arenas' extents for their next episode.
     fn follow(&mut self, reports: &[EpisodeReport], runners: &mut [ArenaRunner]) -> Result<()> {
         let counted = self.curriculum.state().episodes;
         let mut advanced = false;
@@ -376,12 +374,19 @@ impl Follow<'_> {
                 own_episodes = state.episodes,
                 "curriculum: the next level"
             );
-            for r in runners {
-                r.set_extent(extent)?;
-            }
+            set_extents(&self.curriculum, runners)?;
         }
         Ok(())
     }
+}
+
+/// Sets every arena's extent for its next episode to the one the curriculum gives it.
+fn set_extents(curriculum: &Curriculum, runners: &mut [ArenaRunner]) -> Result<()> {
+    let arenas = runners.len();
+    for (a, r) in runners.iter_mut().enumerate() {
+        r.set_extent(curriculum.arena_extent(a, arenas))?;
+    }
+    Ok(())
 }
 
 async fn sleep_until(at: Option<Instant>) {

@@ -59,6 +59,11 @@ pub struct CurriculumConfig {
     /// only by bridging the farthest targets it has; 0: the floor stays the task's. The last
     /// level is the task's whole band.
     pub band_width: f64,
+    /// The share of the arenas, in `[0, 1)`, that fly the task as specified at every level, so
+    /// that what the earlier levels taught (close targets, once a band's floor has risen above
+    /// them) is still flown while the levels ask for more; their episodes are not counted before
+    /// the last level. 0: every arena flies the level.
+    pub task_share: f64,
     /// Levels after the first, evenly spaced in side and band top; the last is the task's.
     pub levels: u32,
     /// Mean coverage (%) of the policy's own last `window` episodes at a level that moves the
@@ -75,6 +80,7 @@ impl Default for CurriculumConfig {
             start_side: 0.0,
             start_band_top: 0.0,
             band_width: 0.0,
+            task_share: 0.0,
             levels: 4,
             advance_at_pct: 50.0,
             window: 256,
@@ -192,6 +198,17 @@ impl Curriculum {
             },
             target_band_top: top,
             target_band_floor: floor.or(task.target_band_floor),
+        }
+    }
+
+    /// The extent arena `arena` of `arenas` flies at the current level: the task's for the
+    /// last `task_share` of them, the level's for the others.
+    pub fn arena_extent(&self, arena: usize, arenas: usize) -> Extent {
+        let task_arenas = (self.config.task_share * arenas as f64).round() as usize;
+        if arena + task_arenas >= arenas {
+            self.task.extent()
+        } else {
+            self.extent()
         }
     }
 
@@ -359,6 +376,39 @@ mod tests {
             assert_eq!(c.extent().target_band_floor, None, "{top}");
             assert!(c.record(1.0, top, 100.0), "{top}");
         }
+    }
+
+    /// A task share keeps the last arenas on the task's extent at every level and their
+    /// episodes out of the level's count; without one (the control) every arena flies the level.
+    #[test]
+    fn a_task_share_flies_the_task_beside_the_levels() {
+        let config = CurriculumConfig {
+            start_band_top: 2.5,
+            task_share: 0.25,
+            levels: 2,
+            advance_at_pct: 50.0,
+            window: 1,
+            ..CurriculumConfig::default()
+        };
+        let task = TaskConfig::default();
+        let mut c = Curriculum::new(config.clone(), task.clone(), CurriculumState::default());
+        let tops = |c: &Curriculum| -> Vec<Option<f64>> {
+            (0..8)
+                .map(|a| c.arena_extent(a, 8).target_band_top)
+                .collect()
+        };
+        let level = [Some(2.5); 6];
+        assert_eq!(tops(&c), [&level[..], &[None, None]].concat());
+        assert!(!c.record(1.0, 4.0, 100.0), "a task arena's episode");
+        assert_eq!(c.state().episodes, 0);
+        assert!(c.record(1.0, 2.5, 100.0));
+        assert_eq!(tops(&c)[0], Some(3.25));
+        let control = CurriculumConfig {
+            task_share: 0.0,
+            ..config
+        };
+        let c = Curriculum::new(control, task, CurriculumState::default());
+        assert_eq!(tops(&c), [Some(2.5); 8]);
     }
 
     /// Negative control: coverage that never reaches the threshold never advances.

@@ -344,6 +344,13 @@ impl Experiment {
                     "0, or > 0 with learning.curriculum.start_band_top set",
                 ));
             }
+            if !(0.0..1.0).contains(&curriculum.task_share) {
+                return Err(out(
+                    "learning.curriculum.task_share",
+                    curriculum.task_share.to_string(),
+                    "in [0, 1)",
+                ));
+            }
             if curriculum.levels == 0 || curriculum.window == 0 {
                 return Err(out(
                     "learning.curriculum.levels",
@@ -475,6 +482,14 @@ mod tests {
             "a window without a band top: {error}"
         );
         e.learning.curriculum.band_width = 0.0;
+        e.learning.curriculum.task_share = 0.25;
+        e.validate().unwrap();
+        for bad in [-0.1, 1.0, f64::NAN] {
+            e.learning.curriculum.task_share = bad;
+            let error = e.validate().unwrap_err().to_string();
+            assert!(error.contains("task_share"), "{bad}: {error}");
+        }
+        e.learning.curriculum.task_share = 0.0;
         e.learning.curriculum.advance_at_pct = 101.0;
         assert!(e.validate().is_err());
         e.learning.curriculum.advance_at_pct = 50.0;
@@ -556,6 +571,7 @@ mod shipped {
                 "approach-a-curriculum-band-40",
                 "approach-a-curriculum-band-40-vdn",
                 "approach-a-curriculum-band-vdn",
+                "approach-a-curriculum-floor-share-vdn",
                 "approach-a-curriculum-floor-vdn",
                 "approach-a-demo",
                 "approach-a-node",
