@@ -446,7 +446,7 @@ mod tests {
     }
 
     /// A curriculum must start on a side with room for the target band, below the task's, and
-    /// with a band top inside the task's band; a band window needs a band top.
+    /// with a band top inside the task's band; a band width needs a band top.
     #[test]
     fn a_curriculum_is_checked_against_the_task() {
         let mut e = Experiment::default();
@@ -479,7 +479,7 @@ mod tests {
         let error = e.validate().unwrap_err().to_string();
         assert!(
             error.contains("band_width"),
-            "a window without a band top: {error}"
+            "a band width without a band top: {error}"
         );
         e.learning.curriculum.band_width = 0.0;
         e.learning.curriculum.task_share = 0.25;
