@@ -303,6 +303,24 @@ impl Experiment {
             .validate()
             .map_err(|(name, value, bound)| out(name, value, bound))?;
         let curriculum = &self.learning.curriculum;
+        // Checked with or without a curriculum: a width or a share that no curriculum would use
+        // is refused rather than silently ignored.
+        let width = curriculum.band_width;
+        if !(width == 0.0 || width.is_finite() && width > 0.0 && curriculum.start_band_top > 0.0) {
+            return Err(out(
+                "learning.curriculum.band_width",
+                width.to_string(),
+                "0, or > 0 with learning.curriculum.start_band_top set",
+            ));
+        }
+        let share = curriculum.task_share;
+        if !(share == 0.0 || (0.0..1.0).contains(&share) && curriculum.enabled()) {
+            return Err(out(
+                "learning.curriculum.task_share",
+                share.to_string(),
+                "0, or in (0, 1) with a curriculum",
+            ));
+        }
         // Anything but 0 is a level to check, so that a negative or NaN start is refused rather
         // than read as no curriculum.
         if curriculum.start_side != 0.0 || curriculum.start_band_top != 0.0 {
@@ -332,23 +350,6 @@ impl Experiment {
                     "learning.curriculum.start_band_top",
                     curriculum.start_band_top.to_string(),
                     "0, or in (2, the task's band top: task.target_band_top, else task.agents + 1)",
-                ));
-            }
-            let width = curriculum.band_width;
-            if !(width == 0.0
-                || width.is_finite() && width > 0.0 && curriculum.start_band_top != 0.0)
-            {
-                return Err(out(
-                    "learning.curriculum.band_width",
-                    curriculum.band_width.to_string(),
-                    "0, or > 0 with learning.curriculum.start_band_top set",
-                ));
-            }
-            if !(0.0..1.0).contains(&curriculum.task_share) {
-                return Err(out(
-                    "learning.curriculum.task_share",
-                    curriculum.task_share.to_string(),
-                    "in [0, 1)",
                 ));
             }
             if curriculum.levels == 0 || curriculum.window == 0 {
@@ -446,7 +447,8 @@ mod tests {
     }
 
     /// A curriculum must start on a side with room for the target band, below the task's, and
-    /// with a band top inside the task's band; a band width needs a band top.
+    /// with a band top inside the task's band; a band width needs a band top and a task share a
+    /// curriculum.
     #[test]
     fn a_curriculum_is_checked_against_the_task() {
         let mut e = Experiment::default();
@@ -489,7 +491,22 @@ mod tests {
             let error = e.validate().unwrap_err().to_string();
             assert!(error.contains("task_share"), "{bad}: {error}");
         }
+        e.learning.curriculum.start_side = 0.0;
+        let error = e.validate().unwrap_err().to_string();
+        assert!(
+            error.contains("task_share"),
+            "a task share without a curriculum: {error}"
+        );
         e.learning.curriculum.task_share = 0.0;
+        e.learning.curriculum.band_width = 0.75;
+        let error = e.validate().unwrap_err().to_string();
+        assert!(
+            error.contains("band_width"),
+            "a band width without a curriculum: {error}"
+        );
+        e.learning.curriculum.band_width = 0.0;
+        e.validate().unwrap();
+        e.learning.curriculum.start_side = 0.6;
         e.learning.curriculum.advance_at_pct = 101.0;
         assert!(e.validate().is_err());
         e.learning.curriculum.advance_at_pct = 50.0;
