@@ -152,16 +152,23 @@ fn net(hosts: usize) -> Option<Net> {
 const EPISODES: usize = 6;
 
 fn experiment(scratch: &Scratch, episodes: usize) -> PathBuf {
-    experiment_with(scratch, "slot", episodes, 2)
+    experiment_with(scratch, "slot", episodes, 2, "")
 }
 
-/// The hosts' experiment flying `policy` in `arenas` arenas.
-fn experiment_with(scratch: &Scratch, policy: &str, episodes: usize, arenas: usize) -> PathBuf {
+/// The hosts' experiment flying `policy` in `arenas` arenas, with the lines `run` added to its
+/// `[run]` table.
+fn experiment_with(
+    scratch: &Scratch,
+    policy: &str,
+    episodes: usize,
+    arenas: usize,
+    run: &str,
+) -> PathBuf {
     scratch.experiment(
         "hosts",
         &format!(
             "name = \"hosts\"\npolicy = \"{policy}\"\n[run]\narenas = {arenas}\nepisodes = {episodes}\n\
-             [task]\nagents = 3\n"
+             {run}[task]\nagents = 3\n"
         ),
     )
 }
@@ -233,14 +240,14 @@ fn result(scratch: &Scratch, limit: Duration) -> serde_json::Value {
     );
 }
 
-/// Waits until the world has seen every agent and started its episodes.
-fn wait_for_start(scratch: &Scratch) {
+/// Waits until `process`'s log contains `line`; panics with the log after two minutes.
+fn wait_for_log(scratch: &Scratch, process: &str, line: &str) {
     let deadline = Instant::now() + Duration::from_secs(120);
-    while !scratch.log_file("world").contains("starting") {
+    while !scratch.log_file(process).contains(line) {
         assert!(
             Instant::now() < deadline,
-            "the swarm never started:\n{}",
-            scratch.log_file("world")
+            "{process} never logged {line:?}:\n{}",
+            scratch.log_file(process)
         );
         std::thread::sleep(Duration::from_millis(100));
     }
@@ -303,15 +310,25 @@ fn an_agent_cut_off_beyond_its_lease_holds_and_rejoins() {
     let scratch = Scratch::new("hosts-partition");
     let endpoint = format!("quic/{}:7447", net.hosts[0].address);
     let certs = certs(&scratch, &["--endpoint", &endpoint, "--lease-ms", "1000"]);
-    // Long enough that the cut falls inside the run.
-    let episodes = 4 * EPISODES;
-    let experiment = experiment(&scratch, episodes);
+    // Paced by the wall clock, so that on a machine of any speed the run outlasts the cut, the
+    // lease and Zenoh's reconnection, which retries a lost endpoint up to 4 s apart: in
+    // lockstep a fast machine flies the rest of the run before the agent is back.
+    let episodes = 2;
+    let experiment = experiment_with(
+        &scratch,
+        "slot",
+        episodes,
+        2,
+        &format!("clock = \"realtime\"\nrealtime_speed = {PARTITION_SPEED}\n"),
+    );
     start_swarm(&mut net, &scratch, &certs, (0, 1), &experiment);
-    wait_for_start(&scratch);
+    // The world has seen every agent and started its episodes.
+    wait_for_log(&scratch, "world", "starting");
     std::thread::sleep(Duration::from_secs(2));
-    // Agent 1 (host 2): three leases off the network.
+    // Agent 1 (host 2) off the network until the world has released it, and a lease more.
     net.link(2, false);
-    std::thread::sleep(Duration::from_secs(3));
+    wait_for_log(&scratch, "world", "releasing it agent=1");
+    std::thread::sleep(Duration::from_secs(1));
     net.link(2, true);
     let result = result(&scratch, Duration::from_secs(360));
     assert_safe_and_complete(&result, episodes);
@@ -337,9 +354,10 @@ fn a_world_and_an_agent_cut_from_each_other_alone_stay_safe() {
     let certs = certs(&scratch, &["--endpoint", &endpoint, "--lease-ms", "1000"]);
     // Many arenas, so that commits are under way whenever a cut begins.
     let episodes = 128;
-    let experiment = experiment_with(&scratch, PARTIAL_POLICY, episodes, 64);
+    let experiment = experiment_with(&scratch, PARTIAL_POLICY, episodes, 64, "");
     start_swarm(&mut net, &scratch, &certs, (0, 1), &experiment);
-    wait_for_start(&scratch);
+    // The world has seen every agent and started its episodes.
+    wait_for_log(&scratch, "world", "starting");
     // The world (host 0) and agent 1 (host 2) apart for two leases, then together, over and
     // over; agent 1 and its neighbours hear each other throughout.
     for _ in 0..PARTIAL_CUTS {
@@ -361,6 +379,10 @@ fn a_world_and_an_agent_cut_from_each_other_alone_stay_safe() {
     );
     assert_safe_and_complete(&result, episodes);
 }
+
+/// Simulated seconds per wall-clock second in the partition test: an episode's 100 decision steps
+/// of 6 s take 30 s.
+const PARTITION_SPEED: f64 = 20.0;
 
 /// The policy of the partial-partition test.
 const PARTIAL_POLICY: &str = "random";
