@@ -446,6 +446,14 @@ mod tests {
         }
     }
 
+    /// Asserts that `e` is refused with an error that names `key`; `why` says what makes it bad.
+    fn refused_naming(e: &Experiment, key: &str, why: &str) {
+        match e.validate() {
+            Ok(()) => panic!("{why}: accepted"),
+            Err(error) => assert!(error.to_string().contains(key), "{why}: {error}"),
+        }
+    }
+
     /// A curriculum must start on a side with room for the target band, below the task's, and
     /// with a band top inside the task's band; a band width needs a band top and a task share a
     /// curriculum.
@@ -456,62 +464,46 @@ mod tests {
         e.validate().unwrap();
         for bad in [0.3, 1.0, 1.5, -0.5, f64::NAN] {
             e.learning.curriculum.start_side = bad;
-            let error = e.validate().unwrap_err().to_string();
-            assert!(error.contains("start_side"), "{bad}: {error}");
+            refused_naming(&e, "start_side", &bad.to_string());
         }
         e.learning.curriculum.start_side = 0.0;
         e.learning.curriculum.start_band_top = 2.5;
         e.validate().unwrap();
         for bad in [1.5, 2.0, 4.0, 5.0, -3.0, f64::NAN] {
             e.learning.curriculum.start_band_top = bad;
-            let error = e.validate().unwrap_err().to_string();
-            assert!(error.contains("start_band_top"), "{bad}: {error}");
+            refused_naming(&e, "start_band_top", &bad.to_string());
         }
         e.learning.curriculum.start_band_top = 2.5;
         e.learning.curriculum.band_width = 0.75;
         e.validate().unwrap();
         for bad in [-0.5, f64::NAN, f64::INFINITY] {
             e.learning.curriculum.band_width = bad;
-            let error = e.validate().unwrap_err().to_string();
-            assert!(error.contains("band_width"), "{bad}: {error}");
+            refused_naming(&e, "band_width", &bad.to_string());
         }
         e.learning.curriculum.band_width = 0.75;
         e.learning.curriculum.start_band_top = 0.0;
         e.learning.curriculum.start_side = 0.6;
-        let error = e.validate().unwrap_err().to_string();
-        assert!(
-            error.contains("band_width"),
-            "a band width without a band top: {error}"
-        );
+        refused_naming(&e, "band_width", "a band width without a band top");
         e.learning.curriculum.band_width = 0.0;
         e.learning.curriculum.task_share = 0.25;
         e.validate().unwrap();
         for bad in [-0.1, 1.0, f64::NAN] {
             e.learning.curriculum.task_share = bad;
-            let error = e.validate().unwrap_err().to_string();
-            assert!(error.contains("task_share"), "{bad}: {error}");
+            refused_naming(&e, "task_share", &bad.to_string());
         }
         e.learning.curriculum.start_side = 0.0;
-        let error = e.validate().unwrap_err().to_string();
-        assert!(
-            error.contains("task_share"),
-            "a task share without a curriculum: {error}"
-        );
+        refused_naming(&e, "task_share", "a task share without a curriculum");
         e.learning.curriculum.task_share = 0.0;
         e.learning.curriculum.band_width = 0.75;
-        let error = e.validate().unwrap_err().to_string();
-        assert!(
-            error.contains("band_width"),
-            "a band width without a curriculum: {error}"
-        );
+        refused_naming(&e, "band_width", "a band width without a curriculum");
         e.learning.curriculum.band_width = 0.0;
         e.validate().unwrap();
         e.learning.curriculum.start_side = 0.6;
         e.learning.curriculum.advance_at_pct = 101.0;
-        assert!(e.validate().is_err());
+        refused_naming(&e, "advance_at_pct", "a threshold past 100 %");
         e.learning.curriculum.advance_at_pct = 50.0;
         e.learning.curriculum.window = 0;
-        assert!(e.validate().is_err());
+        refused_naming(&e, "window", "an empty window");
     }
 
     #[test]
