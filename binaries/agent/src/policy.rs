@@ -237,13 +237,19 @@ mod tests {
     use super::*;
     use swarmbridge_experiment::Experiment;
 
-    /// The shipped checkpoints (the one the main job evaluates by default, and the other two it
-    /// can) load into the network their experiments describe: a change of the observation or the
-    /// network that would break them fails here, not in a demo.
+    /// Every shipped checkpoint (`data/checkpoints/NAME`, evaluated by the main job and
+    /// `swarmbridge compare NAME`) loads into the network its experiment `NAME` describes: a
+    /// change of the observation or the network that would break one fails here, not in a demo.
     #[test]
     fn the_shipped_checkpoints_fit_their_experiments() {
         let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data");
-        for name in ["approach-a", "approach-a-vdn", "approach-a-demo"] {
+        let mut names: Vec<String> = std::fs::read_dir(data.join("checkpoints"))
+            .unwrap()
+            .map(|entry| entry.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert!(names.contains(&"approach-a".to_owned()), "{names:?}");
+        for name in &names {
             let experiment = Experiment::load(&data.join(format!("experiments/{name}.toml")))
                 .unwrap_or_else(|e| panic!("{e}"));
             let layout = ObservationLayout::new(&experiment.task);
