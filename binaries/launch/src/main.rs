@@ -46,12 +46,22 @@ enum Command {
     BenchNeighbour(commands::bench::NeighbourArgs),
 }
 
-/// Runs an async command on a multi-threaded runtime (Zenoh needs one).
+/// Runs an async command on a multi-threaded runtime (Zenoh needs one), a worker per core.
 fn block_on<F: Future<Output = anyhow::Result<()>>>(f: F) -> anyhow::Result<()> {
-    tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()?
-        .block_on(f)
+    block_on_workers(None, f)
+}
+
+/// Runs an async command on a multi-threaded runtime of `workers` threads (default: one per
+/// core); `bench`'s neighbours stand for agents and run on one, as an agent does.
+fn block_on_workers<F: Future<Output = anyhow::Result<()>>>(
+    workers: Option<usize>,
+    f: F,
+) -> anyhow::Result<()> {
+    let mut builder = tokio::runtime::Builder::new_multi_thread();
+    if let Some(n) = workers {
+        builder.worker_threads(n);
+    }
+    builder.enable_all().build()?.block_on(f)
 }
 
 /// Exit code of a refused input (invalid model, violated assumption), as for a usage error.
@@ -73,7 +83,9 @@ fn main() -> ExitCode {
         Command::Certs(args) => commands::certs::run(&args),
         Command::Frames(args) => commands::frames::run(&args),
         Command::Scale(args) => block_on(commands::scale::run(&args)),
-        Command::BenchNeighbour(args) => block_on(commands::bench::neighbour(&args)),
+        Command::BenchNeighbour(args) => {
+            block_on_workers(Some(1), commands::bench::neighbour(&args))
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -272,6 +272,7 @@ impl Swarm {
         let mut children: Vec<(String, Child)> = Vec::new();
         let mut world = Command::new(bins.join("sb-world"));
         common(&mut world, Role::World);
+        world.envs(swarmbridge_bus::swarm_process_env());
         if let Some(n) = spec.episodes {
             world.args(["--episodes", &n.to_string()]);
         }
@@ -281,6 +282,7 @@ impl Swarm {
         for i in 0..spec.agents {
             let mut agent = Command::new(bins.join("sb-agent"));
             common(&mut agent, Role::Agent(AgentId::try_from(i)?));
+            agent.envs(swarmbridge_bus::swarm_process_env());
             agent.args(["--id", &i.to_string()]);
             agent.args(&spec.agent_args);
             let name = format!("agent {i}");

@@ -7,7 +7,8 @@
 //!   message that fails to decode is counted, logged with the key it came on (keys name their
 //!   sender) and dropped — never a panic, never a silent loss;
 //! - [`liveliness`] tokens and watchers, the crash detector of the lock protocol;
-//! - [`serve`] ([`process`]): the life of a process around its session;
+//! - [`serve`] ([`process`]): the life of a process around its session, and how a world's or an
+//!   agent's runtimes are sized ([`swarm_process_env`]);
 //! - [`init_logging`] ([`logging`]).
 
 pub mod args;
@@ -24,4 +25,7 @@ pub use config::{Autoconnect, BusConfig, Mode};
 pub use error::BusError;
 pub use liveliness::Liveliness;
 pub use logging::init_logging;
-pub use process::{JoinError, ProcessArgs, free_loopback_port, free_loopback_udp_port, serve};
+pub use process::{
+    JoinError, ProcessArgs, SWARM_ZENOH_RUNTIME, ZENOH_RUNTIME_ENV, free_loopback_port,
+    free_loopback_udp_port, serve, swarm_process_env,
+};

@@ -6,6 +6,26 @@ use crate::args::BusArgs;
 use crate::bus::Bus;
 use crate::error::BusError;
 
+/// The environment variable through which Zenoh sizes its runtimes, read once, when a process
+/// first uses Zenoh; only the environment sets it.
+pub const ZENOH_RUNTIME_ENV: &str = "ZENOH_RUNTIME";
+
+/// Zenoh's runtimes for a world or an agent: one receive worker instead of Zenoh's two. Such a
+/// process is one event loop (its tokio runtime has one worker too), and a swarm's processes
+/// share the machine's cores, so more threads per process buy wake-ups across threads, not
+/// parallel work (docs/RESULTS.md: `swarmbridge bench` with both sizings).
+pub const SWARM_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1))";
+
+/// What a launcher adds to the environment of a world or an agent it spawns:
+/// [`SWARM_ZENOH_RUNTIME`], unless the launcher's own environment sizes Zenoh's runtimes, which
+/// the process then inherits.
+#[must_use]
+pub fn swarm_process_env() -> Option<(&'static str, &'static str)> {
+    std::env::var_os(ZENOH_RUNTIME_ENV)
+        .is_none()
+        .then_some((ZENOH_RUNTIME_ENV, SWARM_ZENOH_RUNTIME))
+}
+
 /// A TCP port on 127.0.0.1 that was free a moment ago: for a seed endpoint that others must know
 /// in advance (tests, the launcher). Processes that only need *a* port listen on port 0.
 pub fn free_loopback_port() -> std::io::Result<u16> {

@@ -325,7 +325,8 @@ impl LockSwarm {
             let mut cmd = Command::new(&exe);
             cmd.args(["bench-neighbour", "--id", &id.to_string(), "--run", &run])
                 .arg("--exit-with-stdin")
-                .args(join);
+                .args(join)
+                .envs(swarmbridge_bus::swarm_process_env());
             let name = format!("neighbour{id}-{}", link_slug(security));
             neighbours.push(spawn_logged(cmd, dir, &name)?);
         }
