@@ -52,7 +52,7 @@ struct Args {
 }
 
 // One worker: the process is one event loop, and on cores the swarm's processes share a second
-// worker adds wake-ups across threads, not parallel work (see `swarmbridge_bus::SWARM_ZENOH_RUNTIME`).
+// worker adds wake-ups across threads, not parallel work (`swarmbridge_bus::SWARM_ZENOH_RUNTIME`).
 #[tokio::main(flavor = "multi_thread", worker_threads = 1)]
 async fn main() -> Result<()> {
     swarmbridge_bus::init_logging();
