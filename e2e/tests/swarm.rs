@@ -255,14 +255,37 @@ impl Drop for Launcher {
     }
 }
 
-/// Starts `swarmbridge run` on far more episodes than the test waits for, sends the launcher
-/// `sig` once its world and three agents run, and returns its exit status and stderr after
-/// every child has gone as well.
-fn stop_the_launcher_with(name: &str, sig: &str) -> (std::process::ExitStatus, String) {
+/// `ZENOH_RUNTIME` in the environment of process `pid`, if set.
+fn zenoh_runtime_of(pid: &str) -> Option<String> {
+    let environ = std::fs::read(format!("/proc/{pid}/environ")).ok()?;
+    let prefix = format!("{}=", swarmbridge_bus::ZENOH_RUNTIME_ENV);
+    environ
+        .split(|&b| b == 0)
+        .filter_map(|entry| std::str::from_utf8(entry).ok())
+        .find_map(|entry| entry.strip_prefix(&prefix).map(str::to_owned))
+}
+
+/// What one stopped launcher left: its exit status, its stderr, and the `ZENOH_RUNTIME` its
+/// world and agents ran with.
+struct Stopped {
+    status: std::process::ExitStatus,
+    stderr: String,
+    runtimes: Vec<Option<String>>,
+}
+
+/// Starts `swarmbridge run` on far more episodes than the test waits for (with `ZENOH_RUNTIME`
+/// in its environment set to `runtime`, or removed), sends the launcher `sig` once its world and
+/// three agents run, and returns what it left after every child has gone as well.
+fn stop_the_launcher_with(name: &str, sig: &str, runtime: Option<&str>) -> Stopped {
     let scratch = Scratch::new(name);
     let file = scratch.experiment("e", &experiment(3, true, "random", 2, 100_000));
+    let mut command = Command::new(bin_dir().join("swarmbridge"));
+    match runtime {
+        Some(value) => command.env(swarmbridge_bus::ZENOH_RUNTIME_ENV, value),
+        None => command.env_remove(swarmbridge_bus::ZENOH_RUNTIME_ENV),
+    };
     let mut launcher = Launcher(
-        Command::new(bin_dir().join("swarmbridge"))
+        command
             .args(["run", "--lease-ms", "500", "--experiment"])
             .arg(&file)
             .arg("--log-dir")
@@ -278,6 +301,11 @@ fn stop_the_launcher_with(name: &str, sig: &str) -> (std::process::ExitStatus, S
         assert!(Instant::now() < deadline, "the swarm never started");
         std::thread::sleep(Duration::from_millis(100));
     }
+    let runtimes = children_of(pid)
+        .iter()
+        .filter_map(|line| line.split_whitespace().next())
+        .map(zenoh_runtime_of)
+        .collect();
     assert!(launcher.signal(sig));
     // Read to the end before waiting, as `wait_with_output` would: a full pipe would block it.
     let mut stderr = String::new();
@@ -297,19 +325,30 @@ fn stop_the_launcher_with(name: &str, sig: &str) -> (std::process::ExitStatus, S
         assert!(Instant::now() < deadline, "left running: {left:?}");
         std::thread::sleep(Duration::from_millis(100));
     }
-    (status, stderr)
+    Stopped {
+        status,
+        stderr,
+        runtimes,
+    }
 }
 
+/// Also: the world and agents a launcher spawns get one Zenoh receive worker.
 #[test]
 fn a_terminated_launcher_stops_its_swarm() {
-    let (status, stderr) = stop_the_launcher_with("sigterm", "-TERM");
-    assert!(!status.success(), "a stopped run is not a success");
-    assert!(stderr.contains("SIGTERM"), "{stderr}");
+    let stopped = stop_the_launcher_with("sigterm", "-TERM", None);
+    assert!(!stopped.status.success(), "a stopped run is not a success");
+    assert!(stopped.stderr.contains("SIGTERM"), "{}", stopped.stderr);
+    let shipped = Some(swarmbridge_bus::SWARM_ZENOH_RUNTIME.to_owned());
+    assert_eq!(stopped.runtimes, vec![shipped; 4]);
 }
 
+/// Also: a `ZENOH_RUNTIME` of the launcher's own environment is what its swarm runs with (the
+/// control of the test above: the children's environment is read, not assumed).
 #[test]
 fn a_killed_launcher_takes_its_swarm_with_it() {
     use std::os::unix::process::ExitStatusExt;
-    let (status, _) = stop_the_launcher_with("sigkill", "-KILL");
-    assert_eq!(status.signal(), Some(9), "{status}");
+    let own = "(rx: (worker_threads: 2))";
+    let stopped = stop_the_launcher_with("sigkill", "-KILL", Some(own));
+    assert_eq!(stopped.status.signal(), Some(9), "{}", stopped.status);
+    assert_eq!(stopped.runtimes, vec![Some(own.to_owned()); 4]);
 }
