@@ -1,7 +1,8 @@
 //! Typed messaging over a Zenoh session: what every process puts and subscribes to.
 
-use std::sync::Arc;
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 use swarmbridge_protocol::keys::{Keys, Role};
 use swarmbridge_protocol::lock::AgentId;
@@ -47,11 +48,20 @@ impl Counters {
     }
 }
 
+/// How many keys a process keeps a declared publisher for. A swarm process puts on a handful of
+/// keys (its neighbours', the world's, the learner's), far fewer; keys past it (a forwarding
+/// tool's) are put without one.
+pub const KEPT_PUBLISHERS: usize = 256;
+
 /// An open Zenoh session with typed messaging.
 #[derive(Clone)]
 pub struct Bus {
     pub(crate) session: zenoh::Session,
     counters: Arc<Counters>,
+    /// A declared publisher per key put on: Zenoh routes a put on a bare key by matching it
+    /// against every known subscription, each time, and that grows with the swarm; a declared
+    /// publisher's key is resolved once and its route cached until subscriptions change.
+    publishers: Arc<Mutex<HashMap<String, zenoh::pubsub::Publisher<'static>>>>,
 }
 
 impl Bus {
@@ -61,6 +71,7 @@ impl Bus {
         Ok(Self {
             session,
             counters: Arc::default(),
+            publishers: Arc::default(),
         })
     }
 
@@ -118,14 +129,36 @@ impl Bus {
 
     /// Puts raw bytes: for forwarding and for fault-injection tools.
     pub async fn put_raw(&self, key: &str, bytes: Vec<u8>) -> Result<(), BusError> {
-        self.session
-            .put(key, bytes)
-            .congestion_control(CongestionControl::Block)
-            // Express: sent at once rather than held for batching; every message here is on the
-            // critical path of a lockstep round.
-            .express(true)
-            .await
+        {
+            // Held only across Zenoh's put, which hands the message to the link's queue and
+            // returns (it waits only while that queue is full, as a bare put would).
+            let mut publishers = self
+                .publishers
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            if !publishers.contains_key(key) && publishers.len() < KEPT_PUBLISHERS {
+                let publisher = zenoh::Wait::wait(
+                    self.session
+                        .declare_publisher(key.to_owned())
+                        .congestion_control(CongestionControl::Block)
+                        // Express: sent at once rather than held for batching; every message
+                        // here is on the critical path of a lockstep round.
+                        .express(true),
+                )
+                .map_err(zenoh_err)?;
+                publishers.insert(key.to_owned(), publisher);
+            }
+            match publishers.get(key) {
+                Some(publisher) => zenoh::Wait::wait(publisher.put(bytes)),
+                None => zenoh::Wait::wait(
+                    self.session
+                        .put(key, bytes)
+                        .congestion_control(CongestionControl::Block)
+                        .express(true),
+                ),
+            }
             .map_err(zenoh_err)?;
+        }
         self.counters.sent.fetch_add(1, Ordering::Relaxed);
         Ok(())
     }

@@ -20,7 +20,7 @@ pub mod logging;
 pub mod process;
 
 pub use args::BusArgs;
-pub use bus::{Bus, CountSnapshot, Counters, Inbox};
+pub use bus::{Bus, CountSnapshot, Counters, Inbox, KEPT_PUBLISHERS};
 pub use config::{Autoconnect, BusConfig, Mode};
 pub use error::BusError;
 pub use liveliness::Liveliness;

@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
-use swarmbridge_bus::{Bus, BusConfig, free_loopback_port};
+use swarmbridge_bus::{Bus, BusConfig, KEPT_PUBLISHERS, free_loopback_port};
 use swarmbridge_protocol::codec::{Invalid, Message, MessageKind, check_finite};
 use tokio::time::timeout;
 
@@ -80,6 +80,39 @@ async fn typed_messages_cross_between_sessions() {
             seq: 1000,
             value: 2.5
         }
+    );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn puts_on_more_keys_than_publishers_are_kept_all_arrive() {
+    let (a, b) = pair().await;
+    let mut inbox = b.subscribe::<Ping>("test/many/**").await.unwrap();
+    until_received(&a, "test/many/first", &mut inbox).await;
+    // Past the kept publishers, puts go out without one; and every key is put on twice, so a
+    // kept publisher is used again.
+    let keys = KEPT_PUBLISHERS + 8;
+    for round in 0..2 {
+        for k in 0..keys {
+            let seq = (round * keys + k) as u32;
+            a.put(&format!("test/many/{k}"), &Ping { seq, value: 1.0 })
+                .await
+                .unwrap();
+        }
+    }
+    let mut seen = vec![0u32; keys];
+    for _ in 0..2 * keys {
+        let (key, msg) = timeout(LOST_AFTER, inbox.recv()).await.unwrap().unwrap();
+        let k: usize = key.rsplit('/').next().unwrap().parse().unwrap();
+        assert_eq!(
+            msg.seq as usize % keys,
+            k,
+            "a message arrived on another key"
+        );
+        seen[k] += 1;
+    }
+    assert!(
+        seen.iter().all(|&n| n == 2),
+        "not every put arrived once: {seen:?}"
     );
 }
 
