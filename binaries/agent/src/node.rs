@@ -223,6 +223,16 @@ pub async fn run(
         }
         flush(bus, keys, id, &mut out).await?;
     }
+    // With the world's own counts, how many messages between neighbours an agent's decision
+    // step took.
+    let counts = bus.counters().snapshot();
+    tracing::info!(
+        agent = id,
+        sent = counts.sent,
+        received = counts.received,
+        refused = counts.refused,
+        "leaving"
+    );
     Ok(())
 }
 
