@@ -13,6 +13,10 @@
 //! - `raw_fanout_rtt_us`: one `get` that every neighbour's queryable answers, timed until the
 //!   fourth reply is in: the exchange an update makes (one request to each neighbour, an answer
 //!   from each), without the lock, so that the update's cost over it is the protocol's;
+//! - `raw_fanout_by_neighbours_us`: the same `get` answered by the first 1, 2, 3 and 4
+//!   neighbours: what each further neighbour process costs the transport on this machine (its
+//!   first and last entries are the two figures above). The four are sampled in turn, one query
+//!   of each per round, so that the machine's drift within the run falls on all of them alike;
 //! - `decision_steps_per_s`: lockstep decision steps per second through the processes (world and
 //!   N agents spawned as for `swarmbridge run`), N = 3 and N = 10, random policy, filter on;
 //! - `sim_only_steps_per_s`: the same arenas simulated in this process without messaging
@@ -111,6 +115,9 @@ pub struct BenchReport {
     /// reply is in: what the transport and the machine charge for the exchange an update makes,
     /// without the lock.
     pub raw_fanout_rtt_us: Percentiles,
+    /// One raw Zenoh query answered by the first k neighbours' processes, k = 1..4, plain TCP,
+    /// until the k-th reply is in.
+    pub raw_fanout_by_neighbours_us: Vec<Percentiles>,
     /// Setpoint update through the lock protocol, 4 neighbours, mutual TLS and access control.
     #[serde(flatten)]
     pub update: Update,
@@ -135,54 +142,62 @@ fn percentiles(mut samples: Vec<f64>) -> Percentiles {
     }
 }
 
-/// The key of neighbour `id`'s raw round-trip queryable in the bench run `run` (`*`: every
-/// neighbour's).
-fn rtt_key(run: &str, id: impl std::fmt::Display) -> String {
-    format!("bench/rtt/{run}/{id}")
+/// The key of neighbour `id`'s raw round-trip queryable for fan-outs to the first `width`
+/// neighbours in the bench run `run` (`id` `*`: every one of them).
+fn rtt_key(run: &str, width: u16, id: impl std::fmt::Display) -> String {
+    format!("bench/rtt/{run}/{width}/{id}")
 }
 
 /// Raw Zenoh: one `get` from `client` on `key`, timed until the `replies`-th answer is in (the
-/// queryables of that many neighbour processes match it).
-async fn raw_query_rtt(
-    client: &Bus,
-    key: &str,
-    replies: usize,
-    samples: usize,
-) -> Result<Percentiles> {
-    let mut times = Vec::with_capacity(samples);
-    let mut warm = 0;
-    let mut unanswered = 0;
-    while times.len() < samples {
-        let t0 = Instant::now();
-        let answers = client
-            .session()
-            .get(key)
-            .consolidation(ConsolidationMode::None)
-            .timeout(Duration::from_secs(1))
-            .await
-            .map_err(|e| anyhow::anyhow!("get: {e}"))?;
-        let (mut got, mut all_in) = (0, None);
-        while let Ok(reply) = answers.recv_async().await {
-            if reply.result().is_ok() {
-                got += 1;
-                if got == replies {
-                    all_in = Some(t0.elapsed());
-                }
-            }
-        }
-        // The first queries race the queryables' declarations; only fully answered ones count.
-        match all_in {
-            Some(elapsed) if warm >= 200 => times.push(elapsed.as_secs_f64() * 1e6),
-            Some(_) => warm += 1,
-            None => {
-                unanswered += 1;
-                if unanswered > 50 {
-                    bail!("{got} of {replies} neighbours answer the raw round trip on {key}");
-                }
+/// queryables of that many neighbour processes match it), or `None` if fewer answered.
+async fn raw_query(client: &Bus, key: &str, replies: usize) -> Result<Option<f64>> {
+    let t0 = Instant::now();
+    let answers = client
+        .session()
+        .get(key)
+        .consolidation(ConsolidationMode::None)
+        .timeout(Duration::from_secs(1))
+        .await
+        .map_err(|e| anyhow::anyhow!("get: {e}"))?;
+    let (mut got, mut all_in) = (0, None);
+    while let Ok(reply) = answers.recv_async().await {
+        if reply.result().is_ok() {
+            got += 1;
+            if got == replies {
+                all_in = Some(t0.elapsed().as_secs_f64() * 1e6);
             }
         }
     }
-    Ok(percentiles(times))
+    Ok(all_in)
+}
+
+/// Raw round trips fanned out to the first 1, 2, … `NEIGHBOURS` neighbours of `swarm`, one query
+/// of each width per round.
+async fn raw_fanouts(swarm: &LockSwarm, samples: usize) -> Result<Vec<Percentiles>> {
+    let widths: Vec<u16> = (1..LOCK_AGENTS).collect();
+    let mut times = vec![Vec::with_capacity(samples); widths.len()];
+    let (mut rounds, mut unanswered) = (0usize, 0usize);
+    while times[0].len() < samples {
+        rounds += 1;
+        for (&width, times) in widths.iter().zip(&mut times) {
+            let key = rtt_key(&swarm.run, width, "*");
+            match raw_query(&swarm.requester, &key, usize::from(width)).await? {
+                // The first queries race the queryables' declarations.
+                Some(_) if rounds <= 200 => {}
+                Some(us) => times.push(us),
+                None => {
+                    unanswered += 1;
+                    if unanswered > 50 {
+                        bail!("not all of {width} neighbours answer the raw round trip on {key}");
+                    }
+                }
+            }
+        }
+        // A round with an unanswered width is measured again whole, so every width has as many.
+        let shortest = times.iter().map(Vec::len).min().unwrap_or(0);
+        times.iter_mut().for_each(|t| t.truncate(shortest));
+    }
+    Ok(times.into_iter().map(percentiles).collect())
 }
 
 /// Arguments of `swarmbridge bench-neighbour`, a process the bench spawns for itself.
@@ -209,20 +224,25 @@ pub async fn neighbour(args: &NeighbourArgs) -> Result<()> {
     let run = args.process.run.clone();
     swarmbridge_bus::serve(&args.process, |bus, keys| async move {
         let mut lock = LockAgent::new(id, BENCH_LOCK, [f64::from(id) * 10.0, 0.0])?;
-        let own_key = rtt_key(&run, id);
         let mut inbox = bus
             .subscribe::<PeerBatch>(&keys.agent_peer_inbox(id))
             .await?;
-        // Answered from Zenoh's callback thread: no task hop, as a tight server would.
-        let _queryable = bus
-            .session()
-            .declare_queryable(own_key.clone())
-            // On its own key: a query fanned out to every neighbour gets one reply from each.
-            .callback(move |query| {
-                let _ = zenoh::Wait::wait(query.reply(&own_key, vec![0u8; 16]));
-            })
-            .await
-            .map_err(|e| anyhow::anyhow!("declaring the queryable: {e}"))?;
+        // One queryable for each fan-out this neighbour is part of (the first `width`).
+        let mut queryables = Vec::new();
+        for width in id..LOCK_AGENTS {
+            let own_key = rtt_key(&run, width, id);
+            let queryable = bus
+                .session()
+                .declare_queryable(own_key.clone())
+                // Answered from Zenoh's callback thread: no task hop, as a tight server would. On
+                // its own key: a query fanned out to several neighbours gets one reply from each.
+                .callback(move |query| {
+                    let _ = zenoh::Wait::wait(query.reply(&own_key, vec![0u8; 16]));
+                })
+                .await
+                .map_err(|e| anyhow::anyhow!("declaring the queryable: {e}"))?;
+            queryables.push(queryable);
+        }
         let _token = bus.token(&keys.alive_agent(id)).await?;
         let epoch = Instant::now();
         while let Some((key, batch)) = inbox.recv().await {
@@ -546,23 +566,16 @@ pub async fn run(args: &Args) -> Result<()> {
     // Secured (as a swarm runs by default) first, then plain TCP.
     let securities = [Security::Fresh, Security::Insecure];
     let mut update = Vec::new();
-    let mut raw = None;
-    let mut fanout = None;
+    let mut fanouts = Vec::new();
     for security in &securities {
         let swarm = LockSwarm::spawn(security, &dir).await?;
         if *security == Security::Insecure {
             eprintln!(
-                "raw Zenoh query round trip to neighbour 1, plain TCP ({} samples)…",
+                "raw Zenoh query round trip to the first 1, 2, 3 and 4 neighbours, plain TCP ({} \
+                 samples each)…",
                 args.samples
             );
-            let one = rtt_key(&swarm.run, 1);
-            raw = Some(raw_query_rtt(&swarm.requester, &one, 1, args.samples).await?);
-            eprintln!(
-                "raw Zenoh query fanned out to the 4 neighbours, plain TCP ({} samples)…",
-                args.samples
-            );
-            let (every, neighbours) = (rtt_key(&swarm.run, "*"), usize::from(LOCK_AGENTS - 1));
-            fanout = Some(raw_query_rtt(&swarm.requester, &every, neighbours, args.samples).await?);
+            fanouts = raw_fanouts(&swarm, args.samples).await?;
         }
         eprintln!(
             "setpoint update through the lock, 4 neighbour processes, {} ({} samples)…",
@@ -572,8 +585,10 @@ pub async fn run(args: &Args) -> Result<()> {
         update.push(update_latency(args.samples, &swarm).await?);
         swarm.close().await;
     }
-    let raw_query_rtt_us = raw.context("no plain-TCP pass measured the raw round trip")?;
-    let raw_fanout_rtt_us = fanout.context("no plain-TCP pass measured the raw fan-out")?;
+    let (Some(&raw_query_rtt_us), Some(&raw_fanout_rtt_us)) = (fanouts.first(), fanouts.last())
+    else {
+        bail!("no plain-TCP pass measured the raw round trips");
+    };
     let mut through = [[0.0; 2]; 2];
     let mut local = [0.0; 2];
     for (k, n) in [3usize, 10].into_iter().enumerate() {
@@ -597,6 +612,7 @@ pub async fn run(args: &Args) -> Result<()> {
     let report = BenchReport {
         raw_query_rtt_us,
         raw_fanout_rtt_us,
+        raw_fanout_by_neighbours_us: fanouts,
         update: update[0],
         decision_steps_per_s: by_size(through[0]),
         insecure: Insecure {
@@ -611,14 +627,21 @@ pub async fn run(args: &Args) -> Result<()> {
         episodes: args.episodes,
     };
     let (raw, fan) = (report.raw_query_rtt_us, report.raw_fanout_rtt_us);
+    let widths: Vec<String> = report
+        .raw_fanout_by_neighbours_us
+        .iter()
+        .map(|w| format!("{:.1}", w.p50))
+        .collect();
     println!(
         "raw query RTT (TCP) p50 {:.1} µs p99 {:.1} µs; fanned out to 4 neighbours p50 {:.1} µs \
-         p99 {:.1} µs (update over TCP {:.2}× the fan-out)",
+         p99 {:.1} µs (update over TCP {:.2}× the fan-out); p50 to the first 1, 2, 3, 4 \
+         neighbours: {} µs",
         raw.p50,
         raw.p99,
         fan.p50,
         fan.p99,
-        report.insecure.update.update_latency_us.p50 / fan.p50
+        report.insecure.update.update_latency_us.p50 / fan.p50,
+        widths.join(", ")
     );
     for (name, update, through) in [
         ("mTLS", report.update, report.decision_steps_per_s),
