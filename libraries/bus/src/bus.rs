@@ -53,6 +53,14 @@ impl Counters {
 /// tool's) are put without one.
 pub const KEPT_PUBLISHERS: usize = 256;
 
+/// Whether `config` makes a Zenoh peer (its mode, or Zenoh's default, which is peer).
+fn is_peer(config: &zenoh::Config) -> bool {
+    match config.get_json("mode") {
+        Ok(mode) => matches!(mode.as_str(), "\"peer\"" | "null"),
+        Err(_) => false,
+    }
+}
+
 /// An open Zenoh session with typed messaging.
 #[derive(Clone)]
 pub struct Bus {
@@ -62,16 +70,24 @@ pub struct Bus {
     /// against every known subscription, each time, and that grows with the swarm; a declared
     /// publisher's key is resolved once and its route cached until subscriptions change.
     publishers: Arc<Mutex<HashMap<String, zenoh::pubsub::Publisher<'static>>>>,
+    /// Peers only. A client's publisher asks its router which subscribers match and sends
+    /// nothing while it knows of none; behind a router whose access control filters what it
+    /// declares to each client, that starved the world of an agent's replies (the hosts test
+    /// of clients of a stock router), and a client's puts are the router's to route anyway.
+    declares_publishers: bool,
 }
 
 impl Bus {
     /// Opens a session.
     pub async fn open(config: &BusConfig) -> Result<Self, BusError> {
-        let session = zenoh::open(config.to_zenoh()?).await.map_err(zenoh_err)?;
+        let config = config.to_zenoh()?;
+        let declares_publishers = is_peer(&config);
+        let session = zenoh::open(config).await.map_err(zenoh_err)?;
         Ok(Self {
             session,
             counters: Arc::default(),
             publishers: Arc::default(),
+            declares_publishers,
         })
     }
 
@@ -136,7 +152,10 @@ impl Bus {
                 .publishers
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
-            if !publishers.contains_key(key) && publishers.len() < KEPT_PUBLISHERS {
+            if self.declares_publishers
+                && !publishers.contains_key(key)
+                && publishers.len() < KEPT_PUBLISHERS
+            {
                 let publisher = zenoh::Wait::wait(
                     self.session
                         .declare_publisher(key.to_owned())
@@ -216,5 +235,26 @@ impl<M> Inbox<M> {
     /// A message if one is already waiting.
     pub fn try_recv(&mut self) -> Option<(String, M)> {
         self.rx.try_recv().ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{BusConfig, Mode};
+
+    #[test]
+    fn only_peers_declare_publishers() {
+        let peer = BusConfig::default().to_zenoh().unwrap();
+        assert!(is_peer(&peer));
+        let client = BusConfig {
+            mode: Some(Mode::Client),
+            ..BusConfig::default()
+        };
+        assert!(!is_peer(&client.to_zenoh().unwrap()));
+        assert!(
+            is_peer(&zenoh::Config::default()),
+            "Zenoh's own default is a peer"
+        );
     }
 }
