@@ -70,10 +70,10 @@ pub struct Bus {
     /// against every known subscription, each time, and that grows with the swarm; a declared
     /// publisher's key is resolved once and its route cached until subscriptions change.
     publishers: Arc<Mutex<HashMap<String, zenoh::pubsub::Publisher<'static>>>>,
-    /// Peers only. A client's publisher asks its router which subscribers match and sends
-    /// nothing while it knows of none; behind a router whose access control filters what it
-    /// declares to each client, that starved the world of an agent's replies (the hosts test
-    /// of clients of a stock router), and a client's puts are the router's to route anyway.
+    /// Peers only. A client's publisher declares an interest to its router and sends by the
+    /// subscribers the router tells it of; behind the stock router with the swarm's access
+    /// control, an agent's puts then do not all reach the world (the hosts test of clients of a
+    /// stock router fails). A client's puts are the router's to route anyway.
     declares_publishers: bool,
 }
 

@@ -171,8 +171,8 @@ async fn raw_query(client: &Bus, key: &str, replies: usize) -> Result<Option<f64
     Ok(all_in)
 }
 
-/// Raw round trips fanned out to the first 1, 2, … `NEIGHBOURS` neighbours of `swarm`, one query
-/// of each width per round.
+/// Raw round trips fanned out to the first 1, 2, … of the neighbours of `swarm`, one query of
+/// each width per round.
 async fn raw_fanouts(swarm: &LockSwarm, samples: usize) -> Result<Vec<Percentiles>> {
     let widths: Vec<u16> = (1..LOCK_AGENTS).collect();
     let mut times = vec![Vec::with_capacity(samples); widths.len()];
