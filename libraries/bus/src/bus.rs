@@ -53,6 +53,14 @@ impl Counters {
 /// tool's) are put without one.
 pub const KEPT_PUBLISHERS: usize = 256;
 
+/// Blocking congestion control: the swarm's messages are small and each one matters (a lost
+/// grant only stalls, but a lost setpoint report stalls a lockstep).
+const CONGESTION: CongestionControl = CongestionControl::Block;
+
+/// Express: sent at once rather than held for batching; every message here is on the critical
+/// path of a lockstep round.
+const EXPRESS: bool = true;
+
 /// Whether `config` makes a Zenoh peer (its mode, or Zenoh's default, which is peer).
 fn is_peer(config: &zenoh::Config) -> bool {
     match config.get_json("mode") {
@@ -69,25 +77,24 @@ pub struct Bus {
     /// A declared publisher per key put on: Zenoh routes a put on a bare key by matching it
     /// against every known subscription, each time, and that grows with the swarm; a declared
     /// publisher's key is resolved once and its route cached until subscriptions change.
-    publishers: Arc<Mutex<HashMap<String, zenoh::pubsub::Publisher<'static>>>>,
-    /// Peers only. A client's publisher declares an interest to its router and sends by the
-    /// subscribers the router tells it of; behind the stock router with the swarm's access
-    /// control, an agent's puts then do not all reach the world (the hosts test of clients of a
-    /// stock router fails). A client's puts are the router's to route anyway.
-    declares_publishers: bool,
+    ///
+    /// Peers only (`None` for a client). A client's publisher declares an interest to its
+    /// router and sends by the subscribers the router tells it of; behind the stock router with
+    /// the swarm's access control, an agent's puts then do not all reach the world (the hosts
+    /// test of clients of a stock router fails). A client's puts are the router's to route.
+    publishers: Option<Arc<Mutex<HashMap<String, zenoh::pubsub::Publisher<'static>>>>>,
 }
 
 impl Bus {
     /// Opens a session.
     pub async fn open(config: &BusConfig) -> Result<Self, BusError> {
         let config = config.to_zenoh()?;
-        let declares_publishers = is_peer(&config);
+        let publishers = is_peer(&config).then(Arc::default);
         let session = zenoh::open(config).await.map_err(zenoh_err)?;
         Ok(Self {
             session,
             counters: Arc::default(),
-            publishers: Arc::default(),
-            declares_publishers,
+            publishers,
         })
     }
 
@@ -133,8 +140,7 @@ impl Bus {
         }
     }
 
-    /// Encodes and puts a message. Blocking congestion control: the swarm's messages are small and
-    /// each one matters (a lost grant only stalls, but a lost setpoint report stalls a lockstep).
+    /// Encodes and puts a message ([`CONGESTION`], [`EXPRESS`]).
     pub async fn put<M: Message>(&self, key: &str, message: &M) -> Result<(), BusError> {
         let bytes = encode(message).map_err(|source| BusError::Encode {
             key: key.to_owned(),
@@ -145,39 +151,35 @@ impl Bus {
 
     /// Puts raw bytes: for forwarding and for fault-injection tools.
     pub async fn put_raw(&self, key: &str, bytes: Vec<u8>) -> Result<(), BusError> {
-        {
+        if let Some(publishers) = &self.publishers {
             // Held only across Zenoh's put, which hands the message to the link's queue and
             // returns (it waits only while that queue is full, as a bare put would).
-            let mut publishers = self
-                .publishers
+            let mut publishers = publishers
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
-            if self.declares_publishers
-                && !publishers.contains_key(key)
-                && publishers.len() < KEPT_PUBLISHERS
-            {
+            if !publishers.contains_key(key) && publishers.len() < KEPT_PUBLISHERS {
                 let publisher = zenoh::Wait::wait(
                     self.session
                         .declare_publisher(key.to_owned())
-                        .congestion_control(CongestionControl::Block)
-                        // Express: sent at once rather than held for batching; every message
-                        // here is on the critical path of a lockstep round.
-                        .express(true),
+                        .congestion_control(CONGESTION)
+                        .express(EXPRESS),
                 )
                 .map_err(zenoh_err)?;
                 publishers.insert(key.to_owned(), publisher);
             }
-            match publishers.get(key) {
-                Some(publisher) => zenoh::Wait::wait(publisher.put(bytes)),
-                None => zenoh::Wait::wait(
-                    self.session
-                        .put(key, bytes)
-                        .congestion_control(CongestionControl::Block)
-                        .express(true),
-                ),
+            if let Some(publisher) = publishers.get(key) {
+                zenoh::Wait::wait(publisher.put(bytes)).map_err(zenoh_err)?;
+                self.counters.sent.fetch_add(1, Ordering::Relaxed);
+                return Ok(());
             }
-            .map_err(zenoh_err)?;
         }
+        zenoh::Wait::wait(
+            self.session
+                .put(key, bytes)
+                .congestion_control(CONGESTION)
+                .express(EXPRESS),
+        )
+        .map_err(zenoh_err)?;
         self.counters.sent.fetch_add(1, Ordering::Relaxed);
         Ok(())
     }
